@@ -1,0 +1,699 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+numba kernels: vertices, and the source-raster triangle mesh rasterized into the target raster.
+
+Kernels take contiguous arrays and scalars, allocate nothing of image size, and raise nothing; the wrappers in
+:mod:`.registration` and :mod:`.tmrp` validate and allocate. Conventions (see :mod:`.camera`): pixel centres at
+integer coordinates, (H, W) row-major.
+
+**Vertices.** One per source pixel: (u, v) in target pixels and z = Z in the target frame (metres); u = NaN marks
+an invalid vertex.
+
+**Mesh.** The 2x2 cell whose top-left source pixel is (i, j) has corners 0 = TL (i, j), 1 = TR (i+1, j),
+2 = BL (i, j+1), 3 = BR (i+1, j+1). Every triangle of a cell is "the cell minus one corner"; a triangle is named
+``4 * (j * (Ws - 1) + i) + dropped_corner`` and keeps its three corners in index order.
+
+**Edge functions.** Each edge is evaluated from its lexicographically smaller end point, so the two triangles
+sharing an edge get exactly opposite values: a pixel on a shared edge is never lost to rounding (no cracks). Both
+windings are accepted (the sign of the area is normalised per triangle, never guessed from one triangle).
+Degenerate (zero-area) triangles are skipped. Inside tests are closed (edges and vertices count as inside): the
+z-buffer resolves double coverage with a strict test, first writer wins, and the TMRP blend wants it (paper).
+
+**Parallelism.** The target rows are cut into bands; each thread owns whole bands and draws every triangle that
+reaches into its band, so writes never race and the result does not depend on the thread count. Within a band,
+triangles are drawn in raster order of the source cells, which is also the TMRP reference's insertion order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from tmrp_ros.core._lens import distort
+
+FILTER_NONE = 0
+FILTER_MIN = 1
+FILTER_MAX = 2
+
+_TMRP_REFERENCE = 1
+_TMRP_ACCUMULATE = 2
+
+
+# ---------------------------------------------------------------------------------------------------------- vertices
+@njit(cache=True, nogil=True, parallel=True)
+def compute_vertices(
+    depth: np.ndarray,
+    depth_scale: float,
+    rays: np.ndarray,
+    rot: np.ndarray,
+    trans: np.ndarray,
+    intr: np.ndarray,
+    model: int,
+    k: np.ndarray,
+    max_r2: float,
+    depth_min: float,
+    depth_max: float,
+    u_out: np.ndarray,
+    v_out: np.ndarray,
+    z_out: np.ndarray,
+) -> int:
+    """
+    Source depth (Hs, Ws) -> target-image vertices.
+
+    depth * depth_scale is metres along the source Z; a pixel is valid when depth_min < d < depth_max (so 0, NaN
+    and inf are invalid), its ray converged, its target-frame Z > 0 and it lies within the target lens' domain.
+    Writes (Hs, Ws) float64 u, v (target pixels) and z (target Z, metres), NaN where invalid.
+    Returns the number of valid vertices.
+    """
+    hs, ws = depth.shape
+    fx = intr[0]
+    fy = intr[1]
+    cx = intr[2]
+    cy = intr[3]
+    skew = intr[4]
+    counts = np.zeros(hs, np.int64)
+    for j in prange(hs):
+        n = 0
+        for i in range(ws):
+            d = float(depth[j, i]) * depth_scale
+            rx = rays[j, i, 0]
+            ry = rays[j, i, 1]
+            ok = d > depth_min and d < depth_max and not math.isnan(rx)
+            if ok:
+                xs = rx * d
+                ys = ry * d
+                xt = rot[0, 0] * xs + rot[0, 1] * ys + rot[0, 2] * d + trans[0]
+                yt = rot[1, 0] * xs + rot[1, 1] * ys + rot[1, 2] * d + trans[1]
+                zt = rot[2, 0] * xs + rot[2, 1] * ys + rot[2, 2] * d + trans[2]
+                ok = zt > 1e-9
+                if ok:
+                    xn = xt / zt
+                    yn = yt / zt
+                    ok = xn * xn + yn * yn <= max_r2
+                    if ok:
+                        xd, yd = distort(xn, yn, model, k)
+                        u_out[j, i] = fx * xd + skew * yd + cx
+                        v_out[j, i] = fy * yd + cy
+                        z_out[j, i] = zt
+                        n += 1
+            if not ok:
+                u_out[j, i] = math.nan
+                v_out[j, i] = math.nan
+                z_out[j, i] = math.nan
+        counts[j] = n
+    return int(counts.sum())
+
+
+@njit(cache=True, nogil=True)
+def _row_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per source row j: min and max of the valid v over rows j .. j+span-1 (inf/-inf when none)."""
+    hs, ws = v.shape
+    n = hs - span + 1
+    lo = np.full(max(n, 0), np.inf)
+    hi = np.full(max(n, 0), -np.inf)
+    row_lo = np.full(hs, np.inf)
+    row_hi = np.full(hs, -np.inf)
+    for j in range(hs):
+        a = np.inf
+        b = -np.inf
+        for i in range(ws):
+            y = v[j, i]
+            if y < a:
+                a = y
+            if y > b:
+                b = y
+        row_lo[j] = a
+        row_hi[j] = b
+    for j in range(n):
+        a = np.inf
+        b = -np.inf
+        for s in range(span):
+            a = min(a, row_lo[j + s])
+            b = max(b, row_hi[j + s])
+        lo[j] = a
+        hi[j] = b
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _band_of(b: int, n_bands: int, n_threads: int) -> int:
+    """Interleave bands over threads so that a static schedule still spreads dense image regions."""
+    per = n_bands // n_threads
+    if per * n_threads != n_bands:
+        return b
+    return (b % per) * n_threads + b // per
+
+
+@njit(cache=True, nogil=True)
+def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, float, float, float, float]:
+    """Edge a->b as (origin x, origin y, dx, dy, sign) evaluated from its lexicographically smaller end."""
+    if ax < bx or (ax == bx and ay < by):
+        return ax, ay, bx - ax, by - ay, 1.0
+    return bx, by, ax - bx, ay - by, -1.0
+
+
+@njit(cache=True, nogil=True)
+def _bbox(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, width: int, y0: int, y1: int
+) -> tuple[int, int, int, int]:
+    """Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the image columns and the band rows."""
+    fx0 = max(math.ceil(min(ax, bx, cx)), 0.0)
+    fx1 = min(math.floor(max(ax, bx, cx)), width - 1.0)
+    fy0 = max(math.ceil(min(ay, by, cy)), float(y0))
+    fy1 = min(math.floor(max(ay, by, cy)), float(y1))
+    if fx0 > fx1 or fy0 > fy1:
+        return 0, -1, 0, -1
+    return int(fx0), int(fx1), int(fy0), int(fy1)
+
+
+# ---------------------------------------------------------------------------------------------------------- z-buffer
+@njit(cache=True, nogil=True)
+def _draw_z(
+    ax: float, ay: float, az: float, bx: float, by: float, bz: float, cx: float, cy: float, cz: float,
+    tid: int, y0: int, y1: int, zbuf: np.ndarray, tri_id: np.ndarray,
+) -> None:
+    """Draw one triangle: perspective-correct Z (1/Z interpolated), strict z-test, closed edges."""
+    width = zbuf.shape[1]
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
+    if x0 > x1:
+        return
+    # weight of a: edge b->c; of b: edge c->a; of c: edge a->b
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
+    if area == 0.0 or not math.isfinite(area):
+        return
+    sg = 1.0 if area > 0.0 else -1.0
+    iza = 1.0 / az
+    izb = 1.0 / bz
+    izc = 1.0 / cz
+    for y in range(ya, yb + 1):
+        fy = float(y)
+        for x in range(x0, x1 + 1):
+            fx = float(x)
+            wa = sg * s0 * (d0x * (fy - o0y) - d0y * (fx - o0x))
+            if wa < 0.0:
+                continue
+            wb = sg * s1 * (d1x * (fy - o1y) - d1y * (fx - o1x))
+            if wb < 0.0:
+                continue
+            wc = sg * s2 * (d2x * (fy - o2y) - d2y * (fx - o2x))
+            if wc < 0.0:
+                continue
+            wsum = wa + wb + wc
+            iz = (wa * iza + wb * izb + wc * izc) / wsum
+            z = 1.0 / iz
+            if z < zbuf[y, x]:
+                zbuf[y, x] = z
+                tri_id[y, x] = tid
+
+
+@njit(cache=True, nogil=True)
+def _finish_rows(zbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray) -> None:
+    """Convert z-buffer rows to the output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN)."""
+    width = zbuf.shape[1]
+    for y in range(y0, y1 + 1):
+        for x in range(width):
+            z = zbuf[y, x]
+            if out_mm:
+                mm = math.floor(z * 1000.0 + 0.5) if z < np.inf else 0.0
+                out[y, x] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
+            else:
+                out[y, x] = z if z < np.inf else math.nan
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def raster_zbuffer(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    discontinuity_ratio: float,
+    band_rows: int,
+    n_threads: int,
+    zbuf: np.ndarray,
+    tri_id: np.ndarray,
+    out_mm: bool,
+    out: np.ndarray,
+) -> None:
+    """
+    Rasterize the source mesh with a z-buffer: every target pixel takes the nearest surface.
+
+    A full cell is split along the diagonal whose end depths differ least (it follows creases and silhouettes); a
+    cell with one invalid corner gives one triangle. A triangle whose vertex depths differ by more than
+    ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). Writes zbuf (H, W) float32 Z
+    (inf = empty), tri_id (H, W) int32 (-1 = empty) and out (H, W) uint16 mm or float32 m.
+    """
+    hs, ws = u.shape
+    height = zbuf.shape[0]
+    lo, hi = _row_ranges(v, 2)
+    n_bands = (height + band_rows - 1) // band_rows
+    for b in prange(n_bands):
+        band = _band_of(np.int64(b), n_bands, n_threads)
+        y0 = np.int64(band * band_rows)
+        y1 = np.int64(min(height, y0 + band_rows) - 1)
+        for y in range(y0, y1 + 1):
+            zbuf[y, :] = np.inf
+            tri_id[y, :] = -1
+        for j in range(hs - 1):
+            if hi[j] < y0 or lo[j] > y1:
+                continue
+            for i in range(ws - 1):
+                u0 = u[j, i]
+                u1 = u[j, i + 1]
+                u2 = u[j + 1, i]
+                u3 = u[j + 1, i + 1]
+                v0 = v[j, i]
+                v1 = v[j, i + 1]
+                v2 = v[j + 1, i]
+                v3 = v[j + 1, i + 1]
+                n_valid = 0
+                missing = -1
+                vmin = np.inf
+                vmax = -np.inf
+                if not math.isnan(u0):
+                    n_valid += 1
+                    vmin = min(vmin, v0)
+                    vmax = max(vmax, v0)
+                else:
+                    missing = 0
+                if not math.isnan(u1):
+                    n_valid += 1
+                    vmin = min(vmin, v1)
+                    vmax = max(vmax, v1)
+                else:
+                    missing = 1
+                if not math.isnan(u2):
+                    n_valid += 1
+                    vmin = min(vmin, v2)
+                    vmax = max(vmax, v2)
+                else:
+                    missing = 2
+                if not math.isnan(u3):
+                    n_valid += 1
+                    vmin = min(vmin, v3)
+                    vmax = max(vmax, v3)
+                else:
+                    missing = 3
+                if n_valid < 3 or vmax < y0 or vmin > y1:
+                    continue
+                z0 = z[j, i]
+                z1 = z[j, i + 1]
+                z2 = z[j + 1, i]
+                z3 = z[j + 1, i + 1]
+                q4 = 4 * (j * (ws - 1) + i)
+                if n_valid == 3:
+                    drops = (missing, -1)
+                elif abs(z0 - z3) <= abs(z1 - z2):
+                    drops = (2, 1)
+                else:
+                    drops = (3, 0)
+                for drop in drops:
+                    if drop < 0:
+                        continue
+                    if drop == 0:
+                        ax, ay, az, bx, by, bz, cx, cy, cz = u1, v1, z1, u2, v2, z2, u3, v3, z3
+                    elif drop == 1:
+                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u2, v2, z2, u3, v3, z3
+                    elif drop == 2:
+                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u3, v3, z3
+                    else:
+                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u2, v2, z2
+                    zmin = min(az, bz, cz)
+                    zmax = max(az, bz, cz)
+                    if zmax - zmin > discontinuity_ratio * zmin:
+                        continue
+                    _draw_z(ax, ay, az, bx, by, bz, cx, cy, cz, q4 + drop, y0, y1, zbuf, tri_id)
+        _finish_rows(zbuf, y0, y1, out_mm, out)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def gather_mesh_channel(
+    tri_id: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    chan: np.ndarray,
+    nearest: bool,
+    round_int: bool,
+    fill: float,
+    out: np.ndarray,
+) -> None:
+    """
+    Interpolate a source channel (Hs, Ws) at every pixel the z-buffer filled, from the winning triangle.
+
+    ``linear``: perspective-correct barycentric interpolation (rounded half up for integer outputs).
+    ``nearest``: the value of the vertex with the largest perspective-correct weight (labels stay labels).
+    """
+    height, width = tri_id.shape
+    ws = u.shape[1]
+    for y in prange(height):
+        fy = float(y)
+        for x in range(width):
+            t = tri_id[y, x]
+            if t < 0:
+                out[y, x] = fill
+                continue
+            q = t >> 2
+            drop = t & 3
+            j = q // (ws - 1)
+            i = q - j * (ws - 1)
+            ca = 1 if drop == 0 else 0
+            cb = 2 if drop <= 1 else 1
+            cc = 3 if drop <= 2 else 2
+            ja = j + (ca >> 1)
+            ia = i + (ca & 1)
+            jb = j + (cb >> 1)
+            ib = i + (cb & 1)
+            jc = j + (cc >> 1)
+            ic = i + (cc & 1)
+            ax = u[ja, ia]
+            ay = v[ja, ia]
+            bx = u[jb, ib]
+            by = v[jb, ib]
+            cx = u[jc, ic]
+            cy = v[jc, ic]
+            o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+            o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+            o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+            wa = s0 * (d0x * (fy - o0y) - d0y * (float(x) - o0x))
+            wb = s1 * (d1x * (fy - o1y) - d1y * (float(x) - o1x))
+            wc = s2 * (d2x * (fy - o2y) - d2y * (float(x) - o2x))
+            pa = wa / z[ja, ia]
+            pb = wb / z[jb, ib]
+            pc = wc / z[jc, ic]
+            psum = pa + pb + pc
+            pa /= psum
+            pb /= psum
+            pc /= psum
+            if nearest:
+                if pa >= pb and pa >= pc:
+                    out[y, x] = chan[ja, ia]
+                elif pb >= pc:
+                    out[y, x] = chan[jb, ib]
+                else:
+                    out[y, x] = chan[jc, ic]
+            else:
+                val = pa * float(chan[ja, ia]) + pb * float(chan[jb, ib]) + pc * float(chan[jc, ic])
+                if round_int:
+                    val = math.floor(val + 0.5)
+                out[y, x] = val
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def gather_vertex_channel(vertex_id: np.ndarray, chan: np.ndarray, fill: float, out: np.ndarray) -> None:
+    """out[y, x] = chan.flat[vertex_id[y, x]], or fill where vertex_id < 0."""
+    height, width = vertex_id.shape
+    ws = chan.shape[1]
+    for y in prange(height):
+        for x in range(width):
+            t = vertex_id[y, x]
+            if t < 0:
+                out[y, x] = fill
+            else:
+                j = t // ws
+                out[y, x] = chan[j, t - j * ws]
+
+
+# ---------------------------------------------------------------------------------------------------------- splat
+@njit(cache=True, nogil=True, parallel=True)
+def raster_splat(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    band_rows: int,
+    n_threads: int,
+    zbuf: np.ndarray,
+    vertex_id: np.ndarray,
+    out_mm: bool,
+    out: np.ndarray,
+) -> None:
+    """One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register)."""
+    hs, ws = u.shape
+    height, width = zbuf.shape
+    lo, hi = _row_ranges(v, 1)
+    n_bands = (height + band_rows - 1) // band_rows
+    for b in prange(n_bands):
+        band = _band_of(np.int64(b), n_bands, n_threads)
+        y0 = np.int64(band * band_rows)
+        y1 = np.int64(min(height, y0 + band_rows) - 1)
+        for y in range(y0, y1 + 1):
+            zbuf[y, :] = np.inf
+            vertex_id[y, :] = -1
+        for j in range(hs):
+            if hi[j] < y0 - 0.5 or lo[j] >= y1 + 0.5:
+                continue
+            for i in range(ws):
+                uu = u[j, i]
+                if math.isnan(uu):
+                    continue
+                fx = math.floor(uu + 0.5)
+                fy = math.floor(v[j, i] + 0.5)
+                if fx < 0.0 or fx > width - 1.0 or fy < y0 or fy > y1:
+                    continue
+                x = int(fx)
+                y = int(fy)
+                zz = z[j, i]
+                if zz < zbuf[y, x]:
+                    zbuf[y, x] = zz
+                    vertex_id[y, x] = j * ws + i
+        _finish_rows(zbuf, y0, y1, out_mm, out)
+
+
+# ---------------------------------------------------------------------------------------------------------- TMRP
+@njit(cache=True, nogil=True)
+def _tmrp_triangle(
+    phase: int,
+    filter_mode: int,
+    ax: float, ay: float, ia: int,
+    bx: float, by: float, ib: int,
+    cx: float, cy: float, ic: int,
+    vals: np.ndarray,
+    ws: int,
+    y0: int,
+    y1: int,
+    width: int,
+    ref_val: np.ndarray,
+    ref_idx: np.ndarray,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_w: np.ndarray,
+    best_idx: np.ndarray,
+) -> None:
+    """Visit every pixel of one TMRP triangle (vertex flat indices ia, ib, ic); phase 1 finds references, 2 sums."""
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
+    if x0 > x1:
+        return
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
+    if area == 0.0 or not math.isfinite(area):
+        return  # degenerate: the reference would poison these pixels with 0/0
+    sg = 1.0 if area > 0.0 else -1.0
+    n_ch = vals.shape[0]
+    ja = ia // ws
+    jb = ib // ws
+    jc = ic // ws
+    iia = ia - ja * ws
+    iib = ib - jb * ws
+    iic = ic - jc * ws
+    for y in range(ya, yb + 1):
+        fy = float(y)
+        r = y - y0
+        for x in range(x0, x1 + 1):
+            fx = float(x)
+            wa = sg * s0 * (d0x * (fy - o0y) - d0y * (fx - o0x))
+            if wa < 0.0:
+                continue
+            wb = sg * s1 * (d1x * (fy - o1y) - d1y * (fx - o1x))
+            if wb < 0.0:
+                continue
+            wc = sg * s2 * (d2x * (fy - o2y) - d2y * (fx - o2x))
+            if wc < 0.0:
+                continue
+            wsum = wa + wb + wc
+            la = wa / wsum
+            lb = wb / wsum
+            lc = wc / wsum
+            # dominant vertex: argmax lambda, ties to the higher vertex index
+            dom = ia
+            w = la
+            if lb >= w:
+                dom = ib
+                w = lb
+            if lc >= w:
+                dom = ic
+                w = lc
+            key = la * vals[0, ja, iia] + lb * vals[0, jb, iib] + lc * vals[0, jc, iic]
+            if phase == _TMRP_REFERENCE:
+                cur = ref_idx[r, x]
+                if cur < 0 or (filter_mode == FILTER_MIN and key < ref_val[r, x]) or (
+                    filter_mode == FILTER_MAX and key > ref_val[r, x]
+                ):
+                    ref_val[r, x] = key
+                    ref_idx[r, x] = dom
+                continue
+            if filter_mode != FILTER_NONE:
+                ref = ref_idx[r, x]
+                rj = ref // ws
+                dj = dom // ws
+                if abs(dj - rj) > 1 or abs((dom - dj * ws) - (ref - rj * ws)) > 1:
+                    continue
+            n = count[r, x]
+            sum_w[r, x] += w
+            for c in range(n_ch):
+                val = key if c == 0 else la * vals[c, ja, iia] + lb * vals[c, jb, iib] + lc * vals[c, jc, iic]
+                sum_v[c, r, x] += w * val
+                if n == 0:
+                    single_v[c, r, x] = val
+            count[r, x] = n + 1
+            if w > best_w[r, x]:
+                best_w[r, x] = w
+                best_idx[r, x] = dom
+
+
+@njit(cache=True, nogil=True)
+def _tmrp_band_pass(
+    phase: int,
+    filter_mode: int,
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    y0: int,
+    y1: int,
+    width: int,
+    ref_val: np.ndarray,
+    ref_idx: np.ndarray,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_w: np.ndarray,
+    best_idx: np.ndarray,
+) -> None:
+    """All cells of the source raster in row-major order, the reference's triangle order within each cell."""
+    hs, ws = u.shape
+    idx = np.empty(4, np.int64)
+    for j in range(hs - 1):
+        if hi[j] < y0 or lo[j] > y1:
+            continue
+        for i in range(ws - 1):
+            n = 0
+            for c in range(4):
+                jj = j + (c >> 1)
+                ii = i + (c & 1)
+                if not math.isnan(u[jj, ii]):
+                    idx[n] = jj * ws + ii
+                    n += 1
+            if n < 3:
+                continue
+            n_tri = 1 if n == 3 else 4
+            for t in range(n_tri):
+                # 3 valid: the valid corners in order; 4 valid: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR)
+                pa = idx[t]
+                pb = idx[(t + 1) % 4] if n == 4 else idx[1]
+                pc = idx[(t + 2) % 4] if n == 4 else idx[2]
+                ja = pa // ws
+                jb = pb // ws
+                jc = pc // ws
+                ax = u[ja, pa - ja * ws]
+                ay = v[ja, pa - ja * ws]
+                bx = u[jb, pb - jb * ws]
+                by = v[jb, pb - jb * ws]
+                cx = u[jc, pc - jc * ws]
+                cy = v[jc, pc - jc * ws]
+                if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
+                    continue
+                _tmrp_triangle(
+                    phase, filter_mode, ax, ay, pa, bx, by, pb, cx, cy, pc, vals, ws, y0, y1, width,
+                    ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
+                )
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def raster_tmrp(
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    filter_mode: int,
+    band_rows: int,
+    n_threads: int,
+    out: np.ndarray,
+    best_vertex: np.ndarray,
+) -> None:
+    """
+    The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
+
+    Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
+    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int32 the
+    flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty).
+    """
+    height = out.shape[1]
+    width = out.shape[2]
+    n_ch = vals.shape[0]
+    lo, hi = _row_ranges(v, 2)
+    n_bands = (height + band_rows - 1) // band_rows
+    for b in prange(n_bands):
+        band = _band_of(np.int64(b), n_bands, n_threads)
+        y0 = np.int64(band * band_rows)
+        y1 = np.int64(min(height, y0 + band_rows) - 1)
+        rows = y1 - y0 + 1
+        ref_val = np.empty((rows, width))
+        ref_idx = np.full((rows, width), -1, np.int64)
+        sum_w = np.zeros((rows, width))
+        sum_v = np.zeros((n_ch, rows, width))
+        single_v = np.zeros((n_ch, rows, width))
+        count = np.zeros((rows, width), np.int32)
+        best_w = np.zeros((rows, width))
+        best_idx = np.full((rows, width), -1, np.int64)
+        if filter_mode != FILTER_NONE:
+            _tmrp_band_pass(
+                _TMRP_REFERENCE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
+                ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
+            )
+        _tmrp_band_pass(
+            _TMRP_ACCUMULATE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
+            ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
+        )
+        for r in range(rows):
+            for x in range(width):
+                n = count[r, x]
+                best_vertex[y0 + r, x] = best_idx[r, x]
+                for c in range(n_ch):
+                    if n == 0:
+                        out[c, y0 + r, x] = math.nan
+                    elif n == 1:
+                        out[c, y0 + r, x] = single_v[c, r, x]
+                    else:
+                        out[c, y0 + r, x] = sum_v[c, r, x] / sum_w[r, x]
+
+
+# ---------------------------------------------------------------------------------------------------------- output
+@njit(cache=True, nogil=True, parallel=True)
+def finish_plane(
+    src: np.ndarray, scale: float, round_int: bool, lo: float, hi: float, fill: float, out: np.ndarray
+) -> None:
+    """
+    out = src * scale, NaN -> fill; for integer outputs rounded half up and values outside [lo, hi] -> fill.
+
+    src (H, W) float64 (a plane of the TMRP output), out (H, W) of any numeric dtype.
+    """
+    height, width = src.shape
+    for y in prange(height):
+        for x in range(width):
+            val = src[y, x] * scale
+            if math.isnan(val):
+                out[y, x] = fill
+            elif round_int:
+                r = math.floor(val + 0.5)
+                out[y, x] = r if (r >= lo and r <= hi) else fill
+            else:
+                out[y, x] = val

@@ -1,0 +1,353 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Registration of a depth image, and channels measured in its raster, into a target camera.
+
+One :class:`Registration` is built per calibration (source camera, target camera, ``T_target_source``): it computes
+the source camera's ray table, the target lens parameters and every buffer once. Per frame,
+:meth:`Registration.register` runs two kernel calls: vertices (ray x depth -> source point -> target frame ->
+target lens), then the chosen rasterizer, which writes depth and channels together.
+
+Depth in: (Hs, Ws) uint16 millimetres (0 invalid) or float32 metres (NaN, inf and 0 invalid), Z along the source
+optical axis. Depth out: (Ht, Wt) in the input's dtype and invalid convention, Z along the *target* optical axis.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Literal
+
+import numpy as np
+
+from tmrp_ros.core import _raster
+from tmrp_ros.core.camera import CameraModel
+from tmrp_ros.core.errors import CalibrationError, InputError
+from tmrp_ros.core.tmrp import (
+    DEFAULT_MAX_TARGET_PIXELS,
+    band_rows_for,
+    check_target_size,
+    filter_code,
+)
+from tmrp_ros.core.transform import RigidTransform
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+
+    from numpy.typing import NDArray
+
+__all__ = [
+    'DEFAULT_DISCONTINUITY_RATIO',
+    'METHODS',
+    'Interpolation',
+    'Method',
+    'Registration',
+    'RegistrationResult',
+    'warm_up',
+]
+
+Method = Literal['zbuffer', 'tmrp', 'splat']
+Interpolation = Literal['linear', 'nearest']
+METHODS: tuple[str, ...] = ('zbuffer', 'tmrp', 'splat')
+INTERPOLATIONS: tuple[str, ...] = ('linear', 'nearest')
+
+#: Default of the z-buffer's depth-discontinuity guard: a triangle is not drawn when
+#: (z_max - z_min) > ratio * z_min over its vertices. Chosen by measurement on the ray-cast scenes
+#: (``python -m tmrp_ros.bench --quality``): 0.05 keeps surfaces slanted up to about 80 degrees at the paper's source
+#: resolutions and leaves occlusion shadows empty; the Azure Kinect SDK uses 0.0469 for the same purpose.
+DEFAULT_DISCONTINUITY_RATIO = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class RegistrationResult:
+    """
+    One registered frame, aligned to the target camera.
+
+    Attributes:
+        depth: (Ht, Wt) target-frame Z, in the input's dtype: uint16 mm with 0 invalid, or float32 m with NaN.
+        channels: name -> (Ht, Wt) array in that channel's input dtype; NaN (floats) or 0 (integers) where empty.
+        valid_source_points: how many source pixels became vertices (valid depth that lands in the target lens).
+    """
+
+    depth: NDArray[np.generic]
+    channels: dict[str, NDArray[np.generic]]
+    valid_source_points: int
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(Ht, Wt) bool: where the registered depth is valid."""
+        if self.depth.dtype == np.uint16:
+            return np.asarray(self.depth != 0)
+        return np.asarray(np.isfinite(self.depth))
+
+
+def _fill_for(dtype: np.dtype[np.generic]) -> float:
+    return math.nan if np.issubdtype(dtype, np.floating) else 0.0
+
+
+def _native(arr: NDArray[np.generic]) -> NDArray[np.generic]:
+    """C-contiguous, native byte order (numba needs both); no copy when it already is."""
+    if not arr.dtype.isnative:
+        arr = arr.astype(arr.dtype.newbyteorder('='))
+    return np.ascontiguousarray(arr)
+
+
+class Registration:
+    """
+    Registers depth (and channels in its raster) from a source camera into a target camera.
+
+    Args:
+        source: the depth camera (the raster depth and channels are measured in).
+        target: the camera to register into (RGB, thermal, ...); sets the output size.
+        T_target_source: maps source-frame points into the target frame.
+        method: ``zbuffer`` (default): the source-raster triangle mesh, nearest surface per pixel for every channel,
+            perspective-correct interpolation and a depth-discontinuity guard. ``tmrp``: the paper's method (the
+            reference's semantics, V = target Z, the filter compares Z; channels blended with the same
+            contributions). ``splat``: one point per source pixel with a z-buffer, as depth_image_proc's register.
+        filter: TMRP's reference filter, ``min`` (default), ``max`` or ``none``; used by ``tmrp`` only.
+        discontinuity_ratio: ``zbuffer`` skips triangles with (z_max - z_min) > ratio * z_min; inf disables it.
+        depth_min_m: source depths at or below this are invalid (metres).
+        depth_max_m: source depths at or above this are invalid (metres).
+        channel_interpolation: ``linear`` or ``nearest`` for every channel, or a mapping name -> mode (channels not
+            named are linear). ``splat`` always copies the nearest value.
+        max_target_pixels: refuse larger targets (default 50 MPx).
+
+    Raises:
+        CalibrationError: bad camera models or transform types, or a source lens with no valid pixel.
+        InputError: a bad method, filter, option value or target size.
+    """
+
+    def __init__(
+        self,
+        source: CameraModel,
+        target: CameraModel,
+        T_target_source: RigidTransform,  # noqa: N803 - the convention's name
+        method: Method = 'zbuffer',
+        filter: Literal['none', 'min', 'max'] = 'min',  # noqa: A002 - the paper's name
+        *,
+        discontinuity_ratio: float = DEFAULT_DISCONTINUITY_RATIO,
+        depth_min_m: float = 0.0,
+        depth_max_m: float = math.inf,
+        channel_interpolation: Interpolation | Mapping[str, Interpolation] = 'linear',
+        max_target_pixels: int = DEFAULT_MAX_TARGET_PIXELS,
+    ) -> None:
+        """Validate the calibration and options and allocate every per-calibration buffer."""
+        if not isinstance(source, CameraModel) or not isinstance(target, CameraModel):
+            msg = f'source and target must be CameraModel, got {type(source).__name__}, {type(target).__name__}'
+            raise CalibrationError(msg)
+        if not isinstance(T_target_source, RigidTransform):
+            msg = f'T_target_source must be a RigidTransform, got {type(T_target_source).__name__}'
+            raise CalibrationError(msg)
+        if method not in METHODS:
+            msg = f'method must be one of {", ".join(METHODS)}, got {method!r}'
+            raise InputError(msg)
+        self._filter_code = filter_code(filter)
+        ratio = float(discontinuity_ratio)
+        if not ratio > 0:
+            msg = f'discontinuity_ratio must be > 0 (inf disables the guard), got {discontinuity_ratio!r}'
+            raise InputError(msg)
+        dmin, dmax = float(depth_min_m), float(depth_max_m)
+        if not (dmin >= 0 and dmax > dmin):
+            msg = f'depth range must satisfy 0 <= depth_min_m < depth_max_m, got [{dmin}, {dmax}]'
+            raise InputError(msg)
+        if isinstance(channel_interpolation, str):
+            if channel_interpolation not in INTERPOLATIONS:
+                msg = f"channel_interpolation must be 'linear' or 'nearest', got {channel_interpolation!r}"
+                raise InputError(msg)
+        else:
+            for name, mode in channel_interpolation.items():
+                if mode not in INTERPOLATIONS:
+                    msg = f"channel_interpolation[{name!r}] must be 'linear' or 'nearest', got {mode!r}"
+                    raise InputError(msg)
+        check_target_size(target.height, target.width, int(max_target_pixels))
+
+        self.source = source
+        self.target = target
+        self.T_target_source = T_target_source
+        self.method: Method = method
+        self.filter = filter
+        self.discontinuity_ratio = ratio
+        self.depth_min_m = dmin
+        self.depth_max_m = dmax
+        self.channel_interpolation = channel_interpolation
+        self.max_target_pixels = int(max_target_pixels)
+
+        # -- per calibration: rays, lens parameters, buffers
+        self._rays = source.ray_table
+        if not np.isfinite(self._rays[..., 0]).any():
+            msg = f'no pixel of the {source.width}x{source.height} source camera could be undistorted'
+            raise CalibrationError(msg)
+        self._lens = target.kernel_params
+        self._rot = np.ascontiguousarray(T_target_source.rotation)
+        self._trans = np.ascontiguousarray(T_target_source.translation)
+        hs, ws = source.height, source.width
+        ht, wt = target.height, target.width
+        self._u = np.empty((hs, ws))
+        self._v = np.empty((hs, ws))
+        self._z = np.empty((hs, ws))
+        self._band_rows, self._threads = band_rows_for(ht)
+        if method == 'tmrp':
+            self._zbuf = np.empty((0, 0), np.float32)
+            self._ids = np.empty((ht, wt), np.int32)
+        else:
+            self._zbuf = np.empty((ht, wt), np.float32)
+            self._ids = np.empty((ht, wt), np.int32)
+        self._tmrp_out: NDArray[np.float64] | None = None
+
+    # ---------------------------------------------------------------- per frame
+    def interpolation_of(self, name: str) -> Interpolation:
+        """The interpolation used for channel ``name``."""
+        if isinstance(self.channel_interpolation, str):
+            return self.channel_interpolation
+        return self.channel_interpolation.get(name, 'linear')
+
+    def _check_frame(
+        self, depth: object, channels: Mapping[str, object] | None
+    ) -> tuple[NDArray[np.generic], dict[str, NDArray[np.generic]]]:
+        hs, ws = self.source.height, self.source.width
+        if not isinstance(depth, np.ndarray):
+            msg = f'depth must be a numpy array, got {type(depth).__name__}'
+            raise InputError(msg)
+        if depth.dtype.newbyteorder('=') not in (np.dtype(np.uint16), np.dtype(np.float32)):
+            msg = f'depth must be uint16 millimetres or float32 metres, got dtype {depth.dtype}'
+            raise InputError(msg)
+        if depth.shape != (hs, ws):
+            msg = f'depth has shape {depth.shape} but the source camera is {ws}x{hs} (expects ({hs}, {ws}))'
+            raise InputError(msg)
+        chans: dict[str, NDArray[np.generic]] = {}
+        for name, arr in (channels or {}).items():
+            if not isinstance(arr, np.ndarray):
+                msg = f'channel {name!r} must be a numpy array, got {type(arr).__name__}'
+                raise InputError(msg)
+            if arr.dtype == np.bool_ or not (
+                np.issubdtype(arr.dtype, np.integer) or np.issubdtype(arr.dtype, np.floating)
+            ):
+                msg = f'channel {name!r} must hold integers or floats, got dtype {arr.dtype}'
+                raise InputError(msg)
+            if arr.shape != (hs, ws):
+                msg = f'channel {name!r} has shape {arr.shape}, but the depth raster is ({hs}, {ws})'
+                raise InputError(msg)
+            chans[str(name)] = _native(arr)
+        return _native(depth), chans
+
+    def register(
+        self, depth: NDArray[np.generic], channels: Mapping[str, NDArray[np.generic]] | None = None
+    ) -> RegistrationResult:
+        """
+        Register one frame.
+
+        Args:
+            depth: (Hs, Ws) uint16 mm (0 invalid) or float32 m (NaN, inf, 0 invalid), source Z.
+            channels: name -> (Hs, Ws) array of any integer or float dtype (IR, thermal, labels), in the depth
+                raster.
+
+        Returns:
+            The registered depth (target Z, the input's dtype) and channels (their own dtypes).
+
+        Raises:
+            InputError: wrong type, dtype or shape of depth or a channel.
+        """
+        depth_arr, chans = self._check_frame(depth, channels)
+        ht, wt = self.target.height, self.target.width
+        scale = 0.001 if depth_arr.dtype == np.uint16 else 1.0
+        intr, model, coeffs, max_r2 = self._lens
+        n_valid = _raster.compute_vertices(
+            depth_arr, scale, self._rays, self._rot, self._trans, intr, model, coeffs, max_r2,
+            self.depth_min_m, self.depth_max_m, self._u, self._v, self._z,
+        )
+        out_mm = depth_arr.dtype == np.uint16
+        out_depth = np.empty((ht, wt), depth_arr.dtype)
+        out_chans: dict[str, NDArray[np.generic]] = {}
+        if self.method == 'tmrp':
+            self._register_tmrp(depth_arr.dtype, chans, out_depth, out_chans)
+            return RegistrationResult(out_depth, out_chans, n_valid)
+        if self.method == 'zbuffer':
+            _raster.raster_zbuffer(
+                self._u, self._v, self._z, self.discontinuity_ratio, self._band_rows, self._threads,
+                self._zbuf, self._ids, out_mm, out_depth,
+            )
+        else:
+            _raster.raster_splat(
+                self._u, self._v, self._z, self._band_rows, self._threads, self._zbuf, self._ids, out_mm,
+                out_depth,
+            )
+        for name, chan in chans.items():
+            out = np.empty((ht, wt), chan.dtype)
+            fill = _fill_for(chan.dtype)
+            if self.method == 'splat':
+                _raster.gather_vertex_channel(self._ids, chan, fill, out)
+            else:
+                nearest = self.interpolation_of(name) == 'nearest'
+                round_int = not np.issubdtype(chan.dtype, np.floating)
+                _raster.gather_mesh_channel(
+                    self._ids, self._u, self._v, self._z, chan, nearest, round_int, fill, out
+                )
+            out_chans[name] = out
+        return RegistrationResult(out_depth, out_chans, n_valid)
+
+    def _register_tmrp(
+        self,
+        depth_dtype: np.dtype[np.generic],
+        chans: dict[str, NDArray[np.generic]],
+        out_depth: NDArray[np.generic],
+        out_chans: dict[str, NDArray[np.generic]],
+    ) -> None:
+        ht, wt = self.target.height, self.target.width
+        hs, ws = self.source.height, self.source.width
+        linear = [n for n in chans if self.interpolation_of(n) == 'linear']
+        n_ch = 1 + len(linear)
+        if self._tmrp_out is None or self._tmrp_out.shape[0] != n_ch:
+            self._tmrp_out = np.empty((n_ch, ht, wt))
+        vals = np.empty((n_ch, hs, ws))
+        vals[0] = self._z
+        for c, name in enumerate(linear, start=1):
+            vals[c] = chans[name]
+        _raster.raster_tmrp(
+            self._u, self._v, vals, self._filter_code, self._band_rows, self._threads, self._tmrp_out, self._ids
+        )
+        if depth_dtype == np.uint16:
+            _raster.finish_plane(self._tmrp_out[0], 1000.0, True, 1.0, 65535.0, 0.0, out_depth)
+        else:
+            _raster.finish_plane(self._tmrp_out[0], 1.0, False, 0.0, 0.0, math.nan, out_depth)
+        for name, chan in chans.items():
+            out = np.empty((ht, wt), chan.dtype)
+            fill = _fill_for(chan.dtype)
+            if name in linear:
+                c = linear.index(name) + 1
+                if np.issubdtype(chan.dtype, np.floating):
+                    _raster.finish_plane(self._tmrp_out[c], 1.0, False, 0.0, 0.0, fill, out)
+                else:
+                    info = np.iinfo(chan.dtype)
+                    _raster.finish_plane(self._tmrp_out[c], 1.0, True, float(info.min), float(info.max), 0.0, out)
+            else:
+                _raster.gather_vertex_channel(self._ids, chan, fill, out)
+            out_chans[name] = out
+
+
+def warm_up(methods: tuple[str, ...] = METHODS) -> None:
+    """
+    Compile (or load from numba's cache) every kernel the node needs, on a tiny frame.
+
+    Covers uint16 and float32 depth, distorted and undistorted lenses, and uint8/uint16/float32 channels with both
+    interpolations, so that the first real frame runs at full speed.
+    """
+    src = CameraModel(width=8, height=6, K=[[6.0, 0, 3.5], [0, 6.0, 2.5], [0, 0, 1]], D=(0.01, 0.0, 0.0, 0.0, 0.0))
+    dst = CameraModel(
+        width=16, height=12, K=[[12.0, 0, 7.5], [0, 12.0, 5.5], [0, 0, 1]],
+        D=(0.01, 0.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0), distortion_model='rational_polynomial',
+    )
+    plain = CameraModel(width=16, height=12, K=[[12.0, 0, 7.5], [0, 12.0, 5.5], [0, 0, 1]])
+    t = RigidTransform.from_rpy([0.01, 0.0, 0.0], [0.0, 0.01, 0.0])
+    depth_mm = np.full((6, 8), 1000, np.uint16)
+    depth_m = np.full((6, 8), 1.0, np.float32)
+    chans = {
+        'u8': np.ones((6, 8), np.uint8),
+        'u16': np.ones((6, 8), np.uint16),
+        'f32': np.ones((6, 8), np.float32),
+    }
+    for method in methods:
+        for target in (dst, plain):
+            for interp in INTERPOLATIONS:
+                reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
+                reg.register(depth_mm, chans)
+                reg.register(depth_m, chans)

@@ -29,10 +29,14 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core._lens import distort
+
+#: Vertices closer than this to a pixel centre are moved onto it (pixels).
+SNAP_PX = 1e-9
 
 FILTER_NONE = 0
 FILTER_MIN = 1
@@ -95,8 +99,14 @@ def compute_vertices(
                     ok = xn * xn + yn * yn <= max_r2
                     if ok:
                         xd, yd = distort(xn, yn, model, k)
-                        u_out[j, i] = fx * xd + skew * yd + cx
-                        v_out[j, i] = fy * yd + cy
+                        uu = fx * xd + skew * yd + cx
+                        vv = fy * yd + cy
+                        # Snap rounding noise (< 1e-9 px) onto pixel centres: a vertex that should sit on a
+                        # centre (identity calibration, the image border) must not miss it by 1e-15 px.
+                        ru = math.floor(uu + 0.5)
+                        rv = math.floor(vv + 0.5)
+                        u_out[j, i] = ru if abs(uu - ru) < SNAP_PX else uu
+                        v_out[j, i] = rv if abs(vv - rv) < SNAP_PX else vv
                         z_out[j, i] = zt
                         n += 1
             if not ok:
@@ -107,34 +117,39 @@ def compute_vertices(
     return int(counts.sum())
 
 
-@njit(cache=True, nogil=True)
-def _row_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
-    """Per source row j: min and max of the valid v over rows j .. j+span-1 (inf/-inf when none)."""
+#: Source cells per block of a source row whose target row range is checked against a band at once. Lens
+#: distortion bends a source row across ~100 target rows, so whole-row ranges would send every cell to several bands.
+BLOCK = 16
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _block_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Target row range of each block of BLOCK cells (span = 2) or pixels (span = 1) of each source row.
+
+    Returns lo, hi of shape (Hs - span + 1, n_blocks): min and max of the valid v over the block's vertices
+    (inf / -inf when none is valid).
+    """
     hs, ws = v.shape
-    n = hs - span + 1
-    lo = np.full(max(n, 0), np.inf)
-    hi = np.full(max(n, 0), -np.inf)
-    row_lo = np.full(hs, np.inf)
-    row_hi = np.full(hs, -np.inf)
-    for j in range(hs):
-        a = np.inf
-        b = -np.inf
-        for i in range(ws):
-            y = v[j, i]
-            if y < a:
-                a = y
-            if y > b:
-                b = y
-        row_lo[j] = a
-        row_hi[j] = b
-    for j in range(n):
-        a = np.inf
-        b = -np.inf
-        for s in range(span):
-            a = min(a, row_lo[j + s])
-            b = max(b, row_hi[j + s])
-        lo[j] = a
-        hi[j] = b
+    n_rows = hs - span + 1
+    n_cells = ws - span + 1
+    n_blocks = (n_cells + BLOCK - 1) // BLOCK
+    lo = np.full((max(n_rows, 0), n_blocks), np.inf)
+    hi = np.full((max(n_rows, 0), n_blocks), -np.inf)
+    for j in prange(max(n_rows, 0)):
+        for blk in range(n_blocks):
+            a = np.inf
+            b = -np.inf
+            i_end = min(ws, (blk + 1) * BLOCK + span - 1)
+            for s in range(span):
+                for i in range(blk * BLOCK, i_end):
+                    y = v[j + s, i]
+                    if y < a:
+                        a = y
+                    if y > b:
+                        b = y
+            lo[j, blk] = a
+            hi[j, blk] = b
     return lo, hi
 
 
@@ -147,7 +162,7 @@ def _band_of(b: int, n_bands: int, n_threads: int) -> int:
     return (b % per) * n_threads + b // per
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, float, float, float, float]:
     """Edge a->b as (origin x, origin y, dx, dy, sign) evaluated from its lexicographically smaller end."""
     if ax < bx or (ax == bx and ay < by):
@@ -155,7 +170,7 @@ def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, floa
     return bx, by, ax - bx, ay - by, -1.0
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _bbox(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, width: int, y0: int, y1: int
 ) -> tuple[int, int, int, int]:
@@ -169,14 +184,49 @@ def _bbox(
     return int(fx0), int(fx1), int(fy0), int(fy1)
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _edge_bound(s: float, dy: float) -> int:
+    """Which end of a row interval an edge bounds: 1 the right end, -1 the left end, 0 none (horizontal)."""
+    if dy == 0.0:
+        return 0
+    return 1 if s * dy > 0.0 else -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
+    """Narrow [lo, hi] by one edge crossing xc (closed: ceil for a left end, floor for a right end)."""
+    if kind > 0:
+        return lo, min(hi, math.floor(xc))
+    if kind < 0:
+        return max(lo, math.ceil(xc)), hi
+    return lo, hi
+
+
 # ---------------------------------------------------------------------------------------------------------- z-buffer
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline='always')
 def _draw_z(
-    ax: float, ay: float, az: float, bx: float, by: float, bz: float, cx: float, cy: float, cz: float,
-    tid: int, y0: int, y1: int, zbuf: np.ndarray, tri_id: np.ndarray,
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+    cx: float,
+    cy: float,
+    cz: float,
+    tid: int,
+    y0: int,
+    y1: int,
+    izbuf: np.ndarray,
+    tri_id: np.ndarray,
+    write_ids: bool,
 ) -> None:
-    """Draw one triangle: perspective-correct Z (1/Z interpolated), strict z-test, closed edges."""
-    width = zbuf.shape[1]
+    """
+    Draw one triangle into the inverse-depth buffer: 1/Z is affine in the image (perspective-correct depth).
+
+    Strict test on 1/Z (nearer wins, first writer wins ties), closed edges.
+    """
+    width = izbuf.shape[1]
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
     if x0 > x1:
         return
@@ -187,43 +237,59 @@ def _draw_z(
     area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
     if area == 0.0 or not math.isfinite(area):
         return
-    sg = 1.0 if area > 0.0 else -1.0
-    iza = 1.0 / az
-    izb = 1.0 / bz
-    izc = 1.0 / cz
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    iza = 1.0 / (az * area)
+    izb = 1.0 / (bz * area)
+    izc = 1.0 / (cz * area)
+    # 1/Z = (wa/za + wb/zb + wc/zc) / area, each w affine: w = s * (dx * (y - oy) - dy * (x - ox))
+    gx = -(s0 * d0y * iza + s1 * d1y * izb + s2 * d2y * izc)
+    # Row spans: each edge's crossing with row y is computed from the edge's canonical origin and slope only, so
+    # the two triangles sharing an edge get the identical crossing; one takes its floor, the other its ceil, and a
+    # pixel exactly on the edge goes to both (closed edges): no cracks whatever the rounding. Horizontal edges bound
+    # no row interval, they lie on the first or last row of the triangle's own row range.
+    k0 = _edge_bound(s0, d0y)
+    k1 = _edge_bound(s1, d1y)
+    k2 = _edge_bound(s2, d2y)
+    m0 = d0x / d0y if k0 != 0 else 0.0
+    m1 = d1x / d1y if k1 != 0 else 0.0
+    m2 = d2x / d2y if k2 != 0 else 0.0
+    # 1/Z at (x, y) = g00 + gy * y + gx * x
+    g00 = s0 * (d0y * o0x - d0x * o0y) * iza + s1 * (d1y * o1x - d1x * o1y) * izb + s2 * (d2y * o2x - d2x * o2y) * izc
+    gy = s0 * d0x * iza + s1 * d1x * izb + s2 * d2x * izc
+    flo = float(x0)
+    fhi = float(x1)
     for y in range(ya, yb + 1):
         fy = float(y)
-        for x in range(x0, x1 + 1):
-            fx = float(x)
-            wa = sg * s0 * (d0x * (fy - o0y) - d0y * (fx - o0x))
-            if wa < 0.0:
-                continue
-            wb = sg * s1 * (d1x * (fy - o1y) - d1y * (fx - o1x))
-            if wb < 0.0:
-                continue
-            wc = sg * s2 * (d2x * (fy - o2y) - d2y * (fx - o2x))
-            if wc < 0.0:
-                continue
-            wsum = wa + wb + wc
-            iz = (wa * iza + wb * izb + wc * izc) / wsum
-            z = 1.0 / iz
-            if z < zbuf[y, x]:
-                zbuf[y, x] = z
-                tri_id[y, x] = tid
+        lo, hi = _narrow(k0, o0x + m0 * (fy - o0y), flo, fhi)
+        lo, hi = _narrow(k1, o1x + m1 * (fy - o1y), lo, hi)
+        lo, hi = _narrow(k2, o2x + m2 * (fy - o2y), lo, hi)
+        if lo > hi:
+            continue
+        g0 = g00 + gy * fy
+        if write_ids:
+            for x in range(int(lo), int(hi) + 1):
+                iz = np.float32(g0 + gx * x)
+                if iz > izbuf[y, x]:
+                    izbuf[y, x] = iz
+                    tri_id[y, x] = tid
+        else:
+            for x in range(int(lo), int(hi) + 1):
+                izbuf[y, x] = max(izbuf[y, x], np.float32(g0 + gx * x))
 
 
 @njit(cache=True, nogil=True)
-def _finish_rows(zbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray) -> None:
-    """Convert z-buffer rows to the output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN)."""
-    width = zbuf.shape[1]
+def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray) -> None:
+    """Inverse-depth rows to output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN)."""
+    width = izbuf.shape[1]
     for y in range(y0, y1 + 1):
         for x in range(width):
-            z = zbuf[y, x]
+            iz = izbuf[y, x]
             if out_mm:
-                mm = math.floor(z * 1000.0 + 0.5) if z < np.inf else 0.0
+                mm = math.floor(1000.0 / iz + 0.5) if iz > 0.0 else 0.0
                 out[y, x] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
             else:
-                out[y, x] = z if z < np.inf else math.nan
+                out[y, x] = 1.0 / iz if iz > 0.0 else math.nan
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -234,8 +300,9 @@ def raster_zbuffer(
     discontinuity_ratio: float,
     band_rows: int,
     n_threads: int,
-    zbuf: np.ndarray,
+    izbuf: np.ndarray,
     tri_id: np.ndarray,
+    write_ids: bool,
     out_mm: bool,
     out: np.ndarray,
 ) -> None:
@@ -244,90 +311,92 @@ def raster_zbuffer(
 
     A full cell is split along the diagonal whose end depths differ least (it follows creases and silhouettes); a
     cell with one invalid corner gives one triangle. A triangle whose vertex depths differ by more than
-    ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). Writes zbuf (H, W) float32 Z
-    (inf = empty), tri_id (H, W) int32 (-1 = empty) and out (H, W) uint16 mm or float32 m.
+    ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). Writes izbuf (H, W) float32 1/Z
+    (0 = empty), tri_id (H, W) int32 (-1 = empty; only with write_ids) and out (H, W) uint16 mm or float32 m.
     """
     hs, ws = u.shape
-    height = zbuf.shape[0]
-    lo, hi = _row_ranges(v, 2)
+    height = izbuf.shape[0]
+    lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         for y in range(y0, y1 + 1):
-            zbuf[y, :] = np.inf
-            tri_id[y, :] = -1
+            izbuf[y, :] = 0.0
+            if write_ids:
+                tri_id[y, :] = -1
         for j in range(hs - 1):
-            if hi[j] < y0 or lo[j] > y1:
-                continue
-            for i in range(ws - 1):
-                u0 = u[j, i]
-                u1 = u[j, i + 1]
-                u2 = u[j + 1, i]
-                u3 = u[j + 1, i + 1]
-                v0 = v[j, i]
-                v1 = v[j, i + 1]
-                v2 = v[j + 1, i]
-                v3 = v[j + 1, i + 1]
-                n_valid = 0
-                missing = -1
-                vmin = np.inf
-                vmax = -np.inf
-                if not math.isnan(u0):
-                    n_valid += 1
-                    vmin = min(vmin, v0)
-                    vmax = max(vmax, v0)
-                else:
-                    missing = 0
-                if not math.isnan(u1):
-                    n_valid += 1
-                    vmin = min(vmin, v1)
-                    vmax = max(vmax, v1)
-                else:
-                    missing = 1
-                if not math.isnan(u2):
-                    n_valid += 1
-                    vmin = min(vmin, v2)
-                    vmax = max(vmax, v2)
-                else:
-                    missing = 2
-                if not math.isnan(u3):
-                    n_valid += 1
-                    vmin = min(vmin, v3)
-                    vmax = max(vmax, v3)
-                else:
-                    missing = 3
-                if n_valid < 3 or vmax < y0 or vmin > y1:
+            for blk in range(lo.shape[1]):
+                if hi[j, blk] < y0 or lo[j, blk] > y1:
                     continue
-                z0 = z[j, i]
-                z1 = z[j, i + 1]
-                z2 = z[j + 1, i]
-                z3 = z[j + 1, i + 1]
-                q4 = 4 * (j * (ws - 1) + i)
-                if n_valid == 3:
-                    drops = (missing, -1)
-                elif abs(z0 - z3) <= abs(z1 - z2):
-                    drops = (2, 1)
-                else:
-                    drops = (3, 0)
-                for drop in drops:
-                    if drop < 0:
-                        continue
-                    if drop == 0:
-                        ax, ay, az, bx, by, bz, cx, cy, cz = u1, v1, z1, u2, v2, z2, u3, v3, z3
-                    elif drop == 1:
-                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u2, v2, z2, u3, v3, z3
-                    elif drop == 2:
-                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u3, v3, z3
+                for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+                    u0 = u[j, i]
+                    u1 = u[j, i + 1]
+                    u2 = u[j + 1, i]
+                    u3 = u[j + 1, i + 1]
+                    v0 = v[j, i]
+                    v1 = v[j, i + 1]
+                    v2 = v[j + 1, i]
+                    v3 = v[j + 1, i + 1]
+                    n_valid = 0
+                    missing = -1
+                    vmin = np.inf
+                    vmax = -np.inf
+                    if not math.isnan(u0):
+                        n_valid += 1
+                        vmin = min(vmin, v0)
+                        vmax = max(vmax, v0)
                     else:
-                        ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u2, v2, z2
-                    zmin = min(az, bz, cz)
-                    zmax = max(az, bz, cz)
-                    if zmax - zmin > discontinuity_ratio * zmin:
+                        missing = 0
+                    if not math.isnan(u1):
+                        n_valid += 1
+                        vmin = min(vmin, v1)
+                        vmax = max(vmax, v1)
+                    else:
+                        missing = 1
+                    if not math.isnan(u2):
+                        n_valid += 1
+                        vmin = min(vmin, v2)
+                        vmax = max(vmax, v2)
+                    else:
+                        missing = 2
+                    if not math.isnan(u3):
+                        n_valid += 1
+                        vmin = min(vmin, v3)
+                        vmax = max(vmax, v3)
+                    else:
+                        missing = 3
+                    if n_valid < 3 or vmax < y0 or vmin > y1:
                         continue
-                    _draw_z(ax, ay, az, bx, by, bz, cx, cy, cz, q4 + drop, y0, y1, zbuf, tri_id)
-        _finish_rows(zbuf, y0, y1, out_mm, out)
+                    z0 = z[j, i]
+                    z1 = z[j, i + 1]
+                    z2 = z[j + 1, i]
+                    z3 = z[j + 1, i + 1]
+                    q4 = 4 * (j * (ws - 1) + i)
+                    if n_valid == 3:
+                        drops = (missing, -1)
+                    elif abs(z0 - z3) <= abs(z1 - z2):
+                        drops = (2, 1)
+                    else:
+                        drops = (3, 0)
+                    for drop in drops:
+                        if drop < 0:
+                            continue
+                        if drop == 0:
+                            ax, ay, az, bx, by, bz, cx, cy, cz = u1, v1, z1, u2, v2, z2, u3, v3, z3
+                        elif drop == 1:
+                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u2, v2, z2, u3, v3, z3
+                        elif drop == 2:
+                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u3, v3, z3
+                        else:
+                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u2, v2, z2
+                        zmin = min(az, bz, cz)
+                        zmax = max(az, bz, cz)
+                        if zmax - zmin > discontinuity_ratio * zmin:
+                            continue
+                        _draw_z(ax, ay, az, bx, by, bz, cx, cy, cz, q4 + drop, y0, y1, izbuf, tri_id, write_ids)
+        _finish_rows(izbuf, y0, y1, out_mm, out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -426,101 +495,155 @@ def raster_splat(
     z: np.ndarray,
     band_rows: int,
     n_threads: int,
-    zbuf: np.ndarray,
+    izbuf: np.ndarray,
     vertex_id: np.ndarray,
+    write_ids: bool,
     out_mm: bool,
     out: np.ndarray,
 ) -> None:
     """One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register)."""
     hs, ws = u.shape
-    height, width = zbuf.shape
-    lo, hi = _row_ranges(v, 1)
+    height, width = izbuf.shape
+    lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         for y in range(y0, y1 + 1):
-            zbuf[y, :] = np.inf
-            vertex_id[y, :] = -1
+            izbuf[y, :] = 0.0
+            if write_ids:
+                vertex_id[y, :] = -1
         for j in range(hs):
-            if hi[j] < y0 - 0.5 or lo[j] >= y1 + 0.5:
-                continue
-            for i in range(ws):
-                uu = u[j, i]
-                if math.isnan(uu):
+            for blk in range(lo.shape[1]):
+                if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:
                     continue
-                fx = math.floor(uu + 0.5)
-                fy = math.floor(v[j, i] + 0.5)
-                if fx < 0.0 or fx > width - 1.0 or fy < y0 or fy > y1:
-                    continue
-                x = int(fx)
-                y = int(fy)
-                zz = z[j, i]
-                if zz < zbuf[y, x]:
-                    zbuf[y, x] = zz
-                    vertex_id[y, x] = j * ws + i
-        _finish_rows(zbuf, y0, y1, out_mm, out)
+                for i in range(blk * BLOCK, min(ws, (blk + 1) * BLOCK)):
+                    uu = u[j, i]
+                    if math.isnan(uu):
+                        continue
+                    fx = math.floor(uu + 0.5)
+                    fy = math.floor(v[j, i] + 0.5)
+                    if fx < 0.0 or fx > width - 1.0 or fy < y0 or fy > y1:
+                        continue
+                    x = int(fx)
+                    y = int(fy)
+                    iz = np.float32(1.0 / z[j, i])
+                    if iz > izbuf[y, x]:
+                        izbuf[y, x] = iz
+                        if write_ids:
+                            vertex_id[y, x] = j * ws + i
+        _finish_rows(izbuf, y0, y1, out_mm, out)
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP
-@njit(cache=True, nogil=True)
-def _tmrp_triangle(
-    phase: int,
-    filter_mode: int,
-    ax: float, ay: float, ia: int,
-    bx: float, by: float, ib: int,
-    cx: float, cy: float, ic: int,
-    vals: np.ndarray,
-    ws: int,
-    y0: int,
-    y1: int,
-    width: int,
-    ref_val: np.ndarray,
-    ref_idx: np.ndarray,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_w: np.ndarray,
-    best_idx: np.ndarray,
+#: Column tile width of the per-band "needs a second pass" map.
+_TILE = 16
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_accumulate(
+    r: int, x: int, w: float, dom: int, key: float, la: float, lb: float, lc: float,
+    ja: int, iia: int, jb: int, iib: int, jc: int, iic: int, ws: int, filter_mode: int,
+    vals: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray, count: np.ndarray,
+    best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray,
 ) -> None:
-    """Visit every pixel of one TMRP triangle (vertex flat indices ia, ib, ic); phase 1 finds references, 2 sums."""
+    """Add one contribution to a pixel's weighted sums (and widen the box of dominant vertices summed)."""
+    n = count[r, x]
+    sum_w[r, x] += w
+    sum_v[0, r, x] += w * key
+    if n == 0:
+        single_v[0, r, x] = key
+    for c in range(1, vals.shape[0]):
+        val = la * vals[c, ja, iia] + lb * vals[c, jb, iib] + lc * vals[c, jc, iic]
+        sum_v[c, r, x] += w * val
+        if n == 0:
+            single_v[c, r, x] = val
+    count[r, x] = n + 1
+    if w > best_w[r, x]:
+        best_w[r, x] = w
+        best_idx[r, x] = dom
+    if filter_mode != FILTER_NONE:
+        dj = dom // ws
+        di = dom - dj * ws
+        box[0, r, x] = min(box[0, r, x], di)
+        box[1, r, x] = max(box[1, r, x], di)
+        box[2, r, x] = min(box[2, r, x], dj)
+        box[3, r, x] = max(box[3, r, x], dj)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_triangle(
+    phase: int, filter_mode: int,
+    ax: float, ay: float, ia: int, bx: float, by: float, ib: int, cx: float, cy: float, ic: int,
+    vals: np.ndarray, ws: int, y0: int, y1: int, width: int,
+    ref_val: np.ndarray, ref_idx: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray,
+    count: np.ndarray, best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray, rejected: np.ndarray,
+    dirty: np.ndarray, dirty_cols: np.ndarray,
+) -> None:
+    """
+    Visit every pixel of one TMRP triangle (vertex flat indices ia, ib, ic).
+
+    Phase 1 finds each pixel's reference (first min/max of V) and, in the same sweep, sums every contribution
+    that is compatible with the reference so far; a pixel whose reference moves to a vertex whose window no longer
+    covers what was summed, or that rejected a contribution before its reference moved, is marked dirty. Phase 2
+    re-sums only dirty pixels, against their final reference. The result is the reference's two-pass result.
+    """
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
     if x0 > x1:
         return
+    if phase == _TMRP_ACCUMULATE:
+        any_dirty = False
+        for t in range(x0 // _TILE, x1 // _TILE + 1):
+            if dirty_cols[t]:
+                any_dirty = True
+                break
+        if not any_dirty:
+            return
     o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
     o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
     o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
     area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
     if area == 0.0 or not math.isfinite(area):
         return  # degenerate: the reference would poison these pixels with 0/0
-    sg = 1.0 if area > 0.0 else -1.0
-    n_ch = vals.shape[0]
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    inv = 1.0 / area
+    k0 = _edge_bound(s0, d0y)
+    k1 = _edge_bound(s1, d1y)
+    k2 = _edge_bound(s2, d2y)
+    m0 = d0x / d0y if k0 != 0 else 0.0
+    m1 = d1x / d1y if k1 != 0 else 0.0
+    m2 = d2x / d2y if k2 != 0 else 0.0
     ja = ia // ws
     jb = ib // ws
     jc = ic // ws
     iia = ia - ja * ws
     iib = ib - jb * ws
     iic = ic - jc * ws
+    va = vals[0, ja, iia]
+    vb = vals[0, jb, iib]
+    vc = vals[0, jc, iic]
+    ba = -s0 * d0y * inv
+    bb = -s1 * d1y * inv
+    bc = -s2 * d2y * inv
     for y in range(ya, yb + 1):
         fy = float(y)
+        lo, hi = _narrow(k0, o0x + m0 * (fy - o0y), float(x0), float(x1))
+        lo, hi = _narrow(k1, o1x + m1 * (fy - o1y), lo, hi)
+        lo, hi = _narrow(k2, o2x + m2 * (fy - o2y), lo, hi)
+        if lo > hi:
+            continue
         r = y - y0
-        for x in range(x0, x1 + 1):
-            fx = float(x)
-            wa = sg * s0 * (d0x * (fy - o0y) - d0y * (fx - o0x))
-            if wa < 0.0:
+        ca = s0 * (d0x * (fy - o0y) + d0y * o0x) * inv
+        cb = s1 * (d1x * (fy - o1y) + d1y * o1x) * inv
+        cc = s2 * (d2x * (fy - o2y) + d2y * o2x) * inv
+        for x in range(int(lo), int(hi) + 1):
+            if phase == _TMRP_ACCUMULATE and not dirty[r, x]:
                 continue
-            wb = sg * s1 * (d1x * (fy - o1y) - d1y * (fx - o1x))
-            if wb < 0.0:
-                continue
-            wc = sg * s2 * (d2x * (fy - o2y) - d2y * (fx - o2x))
-            if wc < 0.0:
-                continue
-            wsum = wa + wb + wc
-            la = wa / wsum
-            lb = wb / wsum
-            lc = wc / wsum
+            la = ca + ba * x
+            lb = cb + bb * x
+            lc = cc + bc * x
             # dominant vertex: argmax lambda, ties to the higher vertex index
             dom = ia
             w = la
@@ -530,92 +653,99 @@ def _tmrp_triangle(
             if lc >= w:
                 dom = ic
                 w = lc
-            key = la * vals[0, ja, iia] + lb * vals[0, jb, iib] + lc * vals[0, jc, iic]
-            if phase == _TMRP_REFERENCE:
-                cur = ref_idx[r, x]
-                if cur < 0 or (filter_mode == FILTER_MIN and key < ref_val[r, x]) or (
-                    filter_mode == FILTER_MAX and key > ref_val[r, x]
-                ):
-                    ref_val[r, x] = key
-                    ref_idx[r, x] = dom
-                continue
+            key = la * va + lb * vb + lc * vc
             if filter_mode != FILTER_NONE:
-                ref = ref_idx[r, x]
-                rj = ref // ws
-                dj = dom // ws
-                if abs(dj - rj) > 1 or abs((dom - dj * ws) - (ref - rj * ws)) > 1:
-                    continue
-            n = count[r, x]
-            sum_w[r, x] += w
-            for c in range(n_ch):
-                val = key if c == 0 else la * vals[c, ja, iia] + lb * vals[c, jb, iib] + lc * vals[c, jc, iic]
-                sum_v[c, r, x] += w * val
-                if n == 0:
-                    single_v[c, r, x] = val
-            count[r, x] = n + 1
-            if w > best_w[r, x]:
-                best_w[r, x] = w
-                best_idx[r, x] = dom
+                if phase == _TMRP_ACCUMULATE:
+                    ref = ref_idx[r, x]
+                    rj = ref // ws
+                    dj = dom // ws
+                    if abs(dj - rj) > 1 or abs((dom - dj * ws) - (ref - rj * ws)) > 1:
+                        continue
+                else:
+                    cur = ref_idx[r, x]
+                    if cur < 0:
+                        ref_val[r, x] = key
+                        ref_idx[r, x] = dom
+                    elif (filter_mode == FILTER_MIN and key < ref_val[r, x]) or (
+                        filter_mode == FILTER_MAX and key > ref_val[r, x]
+                    ):
+                        ref_val[r, x] = key
+                        ref_idx[r, x] = dom
+                        if dirty[r, x]:
+                            continue
+                        dj = dom // ws
+                        di = dom - dj * ws
+                        if (
+                            rejected[r, x]
+                            or box[0, r, x] < di - 1
+                            or box[1, r, x] > di + 1
+                            or box[2, r, x] < dj - 1
+                            or box[3, r, x] > dj + 1
+                        ):
+                            dirty[r, x] = True
+                            dirty_cols[x // _TILE] = True
+                            continue
+                    else:
+                        if dirty[r, x]:
+                            continue
+                        rj = cur // ws
+                        dj = dom // ws
+                        if abs(dj - rj) > 1 or abs((dom - dj * ws) - (cur - rj * ws)) > 1:
+                            rejected[r, x] = True
+                            continue
+            _tmrp_accumulate(
+                r, x, w, dom, key, la, lb, lc, ja, iia, jb, iib, jc, iic, ws, filter_mode,
+                vals, sum_w, sum_v, single_v, count, best_w, best_idx, box,
+            )
 
 
 @njit(cache=True, nogil=True)
 def _tmrp_band_pass(
-    phase: int,
-    filter_mode: int,
-    u: np.ndarray,
-    v: np.ndarray,
-    vals: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    y0: int,
-    y1: int,
-    width: int,
-    ref_val: np.ndarray,
-    ref_idx: np.ndarray,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_w: np.ndarray,
-    best_idx: np.ndarray,
+    phase: int, filter_mode: int, u: np.ndarray, v: np.ndarray, vals: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+    y0: int, y1: int, width: int,
+    ref_val: np.ndarray, ref_idx: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray,
+    count: np.ndarray, best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray, rejected: np.ndarray,
+    dirty: np.ndarray, dirty_cols: np.ndarray,
 ) -> None:
     """All cells of the source raster in row-major order, the reference's triangle order within each cell."""
     hs, ws = u.shape
     idx = np.empty(4, np.int64)
     for j in range(hs - 1):
-        if hi[j] < y0 or lo[j] > y1:
-            continue
-        for i in range(ws - 1):
-            n = 0
-            for c in range(4):
-                jj = j + (c >> 1)
-                ii = i + (c & 1)
-                if not math.isnan(u[jj, ii]):
-                    idx[n] = jj * ws + ii
-                    n += 1
-            if n < 3:
+        for blk in range(lo.shape[1]):
+            if hi[j, blk] < y0 or lo[j, blk] > y1:
                 continue
-            n_tri = 1 if n == 3 else 4
-            for t in range(n_tri):
-                # 3 valid: the valid corners in order; 4 valid: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR)
-                pa = idx[t]
-                pb = idx[(t + 1) % 4] if n == 4 else idx[1]
-                pc = idx[(t + 2) % 4] if n == 4 else idx[2]
-                ja = pa // ws
-                jb = pb // ws
-                jc = pc // ws
-                ax = u[ja, pa - ja * ws]
-                ay = v[ja, pa - ja * ws]
-                bx = u[jb, pb - jb * ws]
-                by = v[jb, pb - jb * ws]
-                cx = u[jc, pc - jc * ws]
-                cy = v[jc, pc - jc * ws]
-                if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
+            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+                n = 0
+                for c in range(4):
+                    jj = j + (c >> 1)
+                    ii = i + (c & 1)
+                    if not math.isnan(u[jj, ii]):
+                        idx[n] = jj * ws + ii
+                        n += 1
+                if n < 3:
                     continue
-                _tmrp_triangle(
-                    phase, filter_mode, ax, ay, pa, bx, by, pb, cx, cy, pc, vals, ws, y0, y1, width,
-                    ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
-                )
+                n_tri = 1 if n == 3 else 4
+                for t in range(n_tri):
+                    # 3 valid: the valid corners in order; 4 valid: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR)
+                    pa = idx[t]
+                    pb = idx[(t + 1) % 4] if n == 4 else idx[1]
+                    pc = idx[(t + 2) % 4] if n == 4 else idx[2]
+                    ja = pa // ws
+                    jb = pb // ws
+                    jc = pc // ws
+                    ax = u[ja, pa - ja * ws]
+                    ay = v[ja, pa - ja * ws]
+                    bx = u[jb, pb - jb * ws]
+                    by = v[jb, pb - jb * ws]
+                    cx = u[jc, pc - jc * ws]
+                    cy = v[jc, pc - jc * ws]
+                    if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
+                        continue
+                    _tmrp_triangle(
+                        phase, filter_mode, ax, ay, pa, bx, by, pb, cx, cy, pc, vals, ws, y0, y1, width,
+                        ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected,
+                        dirty, dirty_cols,
+                    )
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -626,6 +756,18 @@ def raster_tmrp(
     filter_mode: int,
     band_rows: int,
     n_threads: int,
+    s_ref_val: np.ndarray,
+    s_ref_idx: np.ndarray,
+    s_sum_w: np.ndarray,
+    s_sum_v: np.ndarray,
+    s_single_v: np.ndarray,
+    s_count: np.ndarray,
+    s_best_w: np.ndarray,
+    s_best_idx: np.ndarray,
+    s_box: np.ndarray,
+    s_rejected: np.ndarray,
+    s_dirty: np.ndarray,
+    s_dirty_cols: np.ndarray,
     out: np.ndarray,
     best_vertex: np.ndarray,
 ) -> None:
@@ -635,34 +777,64 @@ def raster_tmrp(
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
     contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int32 the
     flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty).
+    The ``s_*`` arrays are per-thread band scratch, (threads, [C or 4,] band_rows, W), allocated once by the caller.
     """
     height = out.shape[1]
     width = out.shape[2]
     n_ch = vals.shape[0]
-    lo, hi = _row_ranges(v, 2)
+    lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
+        tid = numba.get_thread_id()
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         rows = y1 - y0 + 1
-        ref_val = np.empty((rows, width))
-        ref_idx = np.full((rows, width), -1, np.int64)
-        sum_w = np.zeros((rows, width))
-        sum_v = np.zeros((n_ch, rows, width))
-        single_v = np.zeros((n_ch, rows, width))
-        count = np.zeros((rows, width), np.int32)
-        best_w = np.zeros((rows, width))
-        best_idx = np.full((rows, width), -1, np.int64)
+        ref_val = s_ref_val[tid]
+        ref_idx = s_ref_idx[tid]
+        sum_w = s_sum_w[tid]
+        sum_v = s_sum_v[tid]
+        single_v = s_single_v[tid]
+        count = s_count[tid]
+        best_w = s_best_w[tid]
+        best_idx = s_best_idx[tid]
+        box = s_box[tid]
+        rejected = s_rejected[tid]
+        dirty = s_dirty[tid]
+        dirty_cols = s_dirty_cols[tid]
+        ref_idx[:rows] = -1
+        sum_w[:rows] = 0.0
+        sum_v[:, :rows] = 0.0
+        count[:rows] = 0
+        best_w[:rows] = 0.0
+        best_idx[:rows] = -1
+        rejected[:rows] = False
+        dirty[:rows] = False
         if filter_mode != FILTER_NONE:
-            _tmrp_band_pass(
-                _TMRP_REFERENCE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
-                ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
-            )
+            box[0, :rows] = 2**30
+            box[1, :rows] = -(2**30)
+            box[2, :rows] = 2**30
+            box[3, :rows] = -(2**30)
+        dirty_cols[:] = False
         _tmrp_band_pass(
-            _TMRP_ACCUMULATE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
-            ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx,
+            _TMRP_REFERENCE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
+            ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected, dirty, dirty_cols,
         )
+        if filter_mode != FILTER_NONE and dirty_cols.any():
+            for r in range(rows):
+                for x in range(width):
+                    if dirty[r, x]:
+                        sum_w[r, x] = 0.0
+                        count[r, x] = 0
+                        best_w[r, x] = 0.0
+                        best_idx[r, x] = -1
+                        for c in range(n_ch):
+                            sum_v[c, r, x] = 0.0
+            _tmrp_band_pass(
+                _TMRP_ACCUMULATE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
+                ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected, dirty,
+                dirty_cols,
+            )
         for r in range(rows):
             for x in range(width):
                 n = count[r, x]
@@ -676,7 +848,6 @@ def raster_tmrp(
                         out[c, y0 + r, x] = sum_v[c, r, x] / sum_w[r, x]
 
 
-# ---------------------------------------------------------------------------------------------------------- output
 @njit(cache=True, nogil=True, parallel=True)
 def finish_plane(
     src: np.ndarray, scale: float, round_int: bool, lo: float, hi: float, fill: float, out: np.ndarray

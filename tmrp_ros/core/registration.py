@@ -25,6 +25,7 @@ from tmrp_ros.core.camera import CameraModel
 from tmrp_ros.core.errors import CalibrationError, InputError
 from tmrp_ros.core.tmrp import (
     DEFAULT_MAX_TARGET_PIXELS,
+    TmrpScratch,
     band_rows_for,
     check_target_size,
     filter_code,
@@ -193,6 +194,7 @@ class Registration:
             self._zbuf = np.empty((ht, wt), np.float32)
             self._ids = np.empty((ht, wt), np.int32)
         self._tmrp_out: NDArray[np.float64] | None = None
+        self._tmrp_scratch: TmrpScratch | None = None
 
     # ---------------------------------------------------------------- per frame
     def interpolation_of(self, name: str) -> Interpolation:
@@ -264,12 +266,12 @@ class Registration:
         if self.method == 'zbuffer':
             _raster.raster_zbuffer(
                 self._u, self._v, self._z, self.discontinuity_ratio, self._band_rows, self._threads,
-                self._zbuf, self._ids, out_mm, out_depth,
+                self._zbuf, self._ids, bool(chans), out_mm, out_depth,
             )
         else:
             _raster.raster_splat(
-                self._u, self._v, self._z, self._band_rows, self._threads, self._zbuf, self._ids, out_mm,
-                out_depth,
+                self._u, self._v, self._z, self._band_rows, self._threads, self._zbuf, self._ids, bool(chans),
+                out_mm, out_depth,
             )
         for name, chan in chans.items():
             out = np.empty((ht, wt), chan.dtype)
@@ -302,9 +304,9 @@ class Registration:
         vals[0] = self._z
         for c, name in enumerate(linear, start=1):
             vals[c] = chans[name]
-        _raster.raster_tmrp(
-            self._u, self._v, vals, self._filter_code, self._band_rows, self._threads, self._tmrp_out, self._ids
-        )
+        if self._tmrp_scratch is None or self._tmrp_scratch.key[1] != n_ch:
+            self._tmrp_scratch = TmrpScratch(wt, n_ch, self._threads)
+        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, self._ids)
         if depth_dtype == np.uint16:
             _raster.finish_plane(self._tmrp_out[0], 1000.0, True, 1.0, 65535.0, 0.0, out_depth)
         else:

@@ -144,11 +144,11 @@ class Scene:
             ly = p[:, 1]
             inside = (np.abs(lx) < 0.3) & (np.abs(ly) < 0.28) & (lx * lx + ly * ly > 0.09**2)
             keep(np.where(inside, s, np.inf), BOARD)
-            # thin vertical pole (cylinder about the y axis through x = 0.05, z = 1.1), radius 8 mm
+            # thin vertical pole (cylinder about the y axis through x = 0.05, z = 1.1), radius 15 mm
             ox, oz = origin[0] - 0.05, origin[2] - 1.1
             a2 = dirs[:, 0] ** 2 + dirs[:, 2] ** 2
             b2 = 2 * (dirs[:, 0] * ox + dirs[:, 2] * oz)
-            c2 = ox * ox + oz * oz - 0.008**2
+            c2 = ox * ox + oz * oz - 0.015**2
             disc = b2 * b2 - 4 * a2 * c2
             s = np.where(disc >= 0, (-b2 - np.sqrt(np.maximum(disc, 0))) / (2 * a2), np.inf)
             py = origin[1] + s * dirs[:, 1]
@@ -166,11 +166,14 @@ class GroundTruth:
         material: (Ht, Wt) int8 material id of the first hit.
         measurable: (Ht, Wt) bool: the hit returns depth *and* the source camera sees that very point (inside its
             image, not occluded). Pixels that are not measurable must stay empty in an ideal registration.
+        occluded: (Ht, Wt) bool: the hit returns depth and lies inside the source image, but something nearer hides
+            it from the source camera: the occlusion shadows.
     """
 
     depth_m: NDArray[np.float64]
     material: NDArray[np.int8]
     measurable: NDArray[np.bool_]
+    occluded: NDArray[np.bool_]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -231,6 +234,7 @@ def render_frame(
             depth_m=np.where(hit, ts, np.nan).reshape(shape),
             material=np.where(hit, tmat, NOTHING).astype(np.int8).reshape(shape),
             measurable=measurable.reshape(shape),
+            occluded=(hit & inside & ~seen & (tmat != NO_RETURN)).reshape(shape),
         )
     return SyntheticFrame(depth_mm=depth_mm, depth_m=depth_f.astype(np.float32), ir=ir.reshape(depth_mm.shape),
                           labels=labels.reshape(depth_mm.shape), truth=truth)

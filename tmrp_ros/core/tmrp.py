@@ -64,6 +64,42 @@ def band_rows_for(height: int) -> tuple[int, int]:
     return rows, threads
 
 
+#: Target rows per TMRP band: small, so that a band's per-pixel scratch stays in cache.
+TMRP_BAND_ROWS = 8
+
+
+class TmrpScratch:
+    """Per-thread band scratch of the TMRP kernel, allocated once per target width and channel count."""
+
+    def __init__(self, width: int, n_channels: int, threads: int, band_rows: int = TMRP_BAND_ROWS) -> None:
+        """Allocate (threads, ..., band_rows, width) buffers."""
+        t, r, w, c = threads, band_rows, width, n_channels
+        self.key = (width, n_channels, threads, band_rows)
+        self.band_rows = band_rows
+        self.threads = threads
+        self.arrays = (
+            np.empty((t, r, w)),  # reference value
+            np.empty((t, r, w), np.int32),  # reference dominant vertex
+            np.empty((t, r, w)),  # sum of weights
+            np.empty((t, c, r, w)),  # sums of weighted values
+            np.empty((t, c, r, w)),  # value of the first contribution
+            np.empty((t, r, w), np.int32),  # contribution count
+            np.empty((t, r, w)),  # heaviest weight
+            np.empty((t, r, w), np.int32),  # its dominant vertex
+            np.empty((t, 4, r, w), np.int32),  # box of summed dominant vertices
+            np.empty((t, r, w), np.bool_),  # a contribution was rejected
+            np.empty((t, r, w), np.bool_),  # needs the second pass
+            np.empty((t, (w + 15) // 16), np.bool_),  # column tiles that need it
+        )
+
+    def run(
+        self, u: NDArray[np.float64], v: NDArray[np.float64], vals: NDArray[np.float64], mode: int,
+        out: NDArray[np.float64], best_vertex: NDArray[np.int32],
+    ) -> None:
+        """Run the kernel into out (C, H, W) and best_vertex (H, W)."""
+        _raster.raster_tmrp(u, v, vals, mode, self.band_rows, self.threads, *self.arrays, out, best_vertex)
+
+
 def check_target_size(height: int, width: int, max_pixels: int) -> None:
     """Refuse non-positive or absurd target sizes before anything is allocated."""
     if isinstance(height, bool) or isinstance(width, bool) or int(height) != height or int(width) != width:
@@ -164,10 +200,8 @@ def tmrp(
     grid_u[flat[keep]] = xs[keep]
     grid_v[flat[keep]] = ys[keep]
     vals[0, flat[keep]] = vs[keep]
-    rows, threads = band_rows_for(height)
     best = np.empty((height, width), np.int32)
-    out3 = out.reshape(1, height, width)
-    _raster.raster_tmrp(
-        grid_u.reshape(hr, wr), grid_v.reshape(hr, wr), vals.reshape(1, hr, wr), mode, rows, threads, out3, best
-    )
+    scratch = TmrpScratch(width, 1, max(1, numba.get_num_threads()))
+    scratch.run(grid_u.reshape(hr, wr), grid_v.reshape(hr, wr), vals.reshape(1, hr, wr), mode,
+                out.reshape(1, height, width), best)
     return out

@@ -55,8 +55,9 @@ def test_project_marks_points_behind_and_non_finite_invalid() -> None:
 @pytest.mark.parametrize('model', sorted(MODELS))
 def test_unproject_round_trips(model: str) -> None:
     """unproject then project returns the pixel within 1e-6 px over the whole image, ray table included."""
-    cam = CameraModel(width=64, height=48, K=K / [[10, 1, 10], [1, 10, 10], [1, 1, 1]], D=MODELS[model],
-                      distortion_model=model)
+    cam = CameraModel(
+        width=64, height=48, K=K / [[10, 1, 10], [1, 10, 10], [1, 1, 1]], D=MODELS[model], distortion_model=model
+    )
     rays = cam.ray_table
     ok = np.isfinite(rays[..., 0])
     assert ok.mean() > 0.99
@@ -96,9 +97,14 @@ def test_fold_back_radius_limits_the_domain() -> None:
 
 def _info(**kw: object) -> types.SimpleNamespace:
     base: dict[str, object] = {
-        'width': 640, 'height': 480, 'distortion_model': 'plumb_bob', 'd': [0.1, 0.0, 0.0, 0.0, 0.0],
-        'k': K.ravel().tolist(), 'p': [450.0, 0, 320.0, 0, 0, 455.0, 240.0, 0, 0, 0, 1, 0],
-        'binning_x': 0, 'binning_y': 0,
+        'width': 640,
+        'height': 480,
+        'distortion_model': 'plumb_bob',
+        'd': [0.1, 0.0, 0.0, 0.0, 0.0],
+        'k': K.ravel().tolist(),
+        'p': [450.0, 0, 320.0, 0, 0, 455.0, 240.0, 0, 0, 0, 1, 0],
+        'binning_x': 0,
+        'binning_y': 0,
         'roi': types.SimpleNamespace(x_offset=0, y_offset=0, width=0, height=0, do_rectify=False),
     }
     base.update(kw)
@@ -142,7 +148,9 @@ def test_from_camera_info_refuses_bad_calibrations(kwargs: dict[str, object], ma
 
 def test_yaml_round_trip() -> None:
     """to_yaml / from_yaml (camera_calibration format) keep the model."""
-    cam = CameraModel(width=640, height=480, K=K, D=MODELS['rational_polynomial'], distortion_model='rational_polynomial')
+    cam = CameraModel(
+        width=640, height=480, K=K, D=MODELS['rational_polynomial'], distortion_model='rational_polynomial'
+    )
     assert CameraModel.from_yaml(cam.to_yaml('rgb')) == cam
     with pytest.raises(CalibrationError, match='lacks'):
         CameraModel.from_yaml('image_width: 10\n')

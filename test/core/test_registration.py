@@ -10,22 +10,26 @@ import cv2
 import numpy as np
 import pytest
 
-from tmrp_ros.core import CameraModel, InputError, Registration, RigidTransform
+from tmrp_ros.core import CameraModel, InputError, Method, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
 
-METHODS = ('zbuffer', 'tmrp', 'splat')
+METHODS: tuple[Method, ...] = ('zbuffer', 'tmrp', 'splat')
 
 
 def _erode(mask: np.ndarray, px: int) -> np.ndarray:
     return cv2.erode(mask.astype(np.uint8), np.ones((2 * px + 1, 2 * px + 1), np.uint8)).astype(bool)
 
 
+def _gt(frame: syn.SyntheticFrame) -> syn.GroundTruth:
+    assert frame.truth is not None
+    return frame.truth
+
+
 def _interior(frame: syn.SyntheticFrame, materials: tuple[int, ...], px: int = 3) -> np.ndarray:
     """Measurable target pixels at least px pixels inside the region of one of these materials."""
-    assert frame.truth is not None
-    out = np.zeros(frame.truth.measurable.shape, bool)
+    out = np.zeros(_gt(frame).measurable.shape, bool)
     for mat in materials:
-        out |= _erode(frame.truth.measurable & (frame.truth.material == mat), px)
+        out |= _erode(_gt(frame).measurable & (_gt(frame).material == mat), px)
     return out
 
 
@@ -39,7 +43,7 @@ def _scene() -> tuple[CameraModel, CameraModel, RigidTransform, syn.SyntheticFra
 
 
 @functools.cache
-def _registered(method: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+def _registered(method: Method) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     source, target, t, frame = _scene()
     reg = Registration(source, target, t, method, channel_interpolation={'labels': 'nearest'})
     res = reg.register(frame.depth_m, {'ir': frame.ir, 'labels': frame.labels})
@@ -47,9 +51,9 @@ def _registered(method: str) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 
 
 @pytest.mark.parametrize('method', METHODS)
-def test_identity_returns_the_input(method: str) -> None:
+def test_identity_returns_the_input(method: Method) -> None:
     """Same camera, identity transform: every valid pixel comes back unchanged, uint16 and float32."""
-    cam = CameraModel(width=40, height=30, K=[[35.0, 0, 19.5], [0, 35.0, 14.5], [0, 0, 1]])
+    cam = CameraModel(width=40, height=30, K=[[35.0, 0.0, 19.5], [0.0, 35.0, 14.5], [0.0, 0.0, 1.0]])
     rng = np.random.default_rng(1)
     depth_mm = rng.integers(500, 4000, size=(30, 40)).astype(np.uint16)
     depth_mm[5:9, 10:14] = 0
@@ -112,7 +116,7 @@ def test_invalid_source_pixels_leave_valid_gaps(method: str) -> None:
     """(A): the no-return patch stays empty; an invalid block in the depth image stays a hole."""
     _, _, _, frame = _scene()
     depth, _ = _registered(method)
-    patch = _erode(frame.truth.material == syn.NO_RETURN, 3)
+    patch = _erode(_gt(frame).material == syn.NO_RETURN, 3)
     assert patch.sum() > 100
     assert np.isnan(depth[patch]).all()
 
@@ -121,12 +125,11 @@ def test_invalid_source_pixels_leave_valid_gaps(method: str) -> None:
 def test_no_false_gaps_inside_surfaces(method: str) -> None:
     """(B): every measurable pixel inside the wall, floor, sphere and board is filled, with the right depth."""
     _, _, _, frame = _scene()
-    assert frame.truth is not None
     depth, _ = _registered(method)
     inner = _interior(frame, (syn.WALL, syn.FLOOR, syn.SPHERE, syn.BOARD))
     filled = np.isfinite(depth[inner])
     assert filled.mean() > 0.9995
-    truth = frame.truth.depth_m[inner][filled]
+    truth = _gt(frame).depth_m[inner][filled]
     assert np.mean(np.abs(depth[inner][filled] - truth) < 0.01 * truth) > 0.9995
 
 
@@ -134,14 +137,13 @@ def test_no_false_gaps_inside_surfaces(method: str) -> None:
 def test_no_background_between_foreground_pixels(method: str) -> None:
     """(C), (D): inside the sphere, the board and the thin pole, the output is foreground depth, not background."""
     _, _, _, frame = _scene()
-    assert frame.truth is not None
     depth, _ = _registered(method)
     # TMRP has no discontinuity test: its min filter cannot stop rubber sheets next to a 3-pixel pole
     expected = {syn.SPHERE: 0.999, syn.BOARD: 0.999, syn.POLE: 0.999 if method == 'zbuffer' else 0.9}
     for mat, share in expected.items():
         fg = _interior(frame, (mat,))
         assert fg.sum() > 100
-        truth = frame.truth.depth_m[fg]
+        truth = _gt(frame).depth_m[fg]
         got = depth[fg]
         ok = np.isfinite(got) & (np.abs(got - truth) < 0.01 * truth)
         assert ok.mean() >= share, (mat, ok.mean())
@@ -151,8 +153,7 @@ def test_zbuffer_leaves_occlusion_shadows_empty() -> None:
     """Pixels the target sees but the source cannot (shadows) stay empty with zbuffer, not rubber sheets."""
     _, _, _, frame = _scene()
     depth, _ = _registered('zbuffer')
-    assert frame.truth is not None
-    shadow = _erode(frame.truth.occluded, 2)
+    shadow = _erode(_gt(frame).occluded, 2)
     assert shadow.sum() > 50
     assert np.isnan(depth[shadow]).mean() > 0.99
     tmrp_depth, _ = _registered('tmrp')
@@ -164,23 +165,24 @@ def test_hole_in_the_board_shows_the_background() -> None:
     _, _, _, frame = _scene()
     depth, _ = _registered('zbuffer')
     # pixels that see the wall, surrounded by board pixels within 12 px: the hole
-    board = frame.truth.material == syn.BOARD
+    board = _gt(frame).material == syn.BOARD
     near_board = cv2.dilate(board.astype(np.uint8), np.ones((25, 25), np.uint8)).astype(bool)
-    hole = _erode(frame.truth.measurable & (frame.truth.material == syn.WALL) & near_board, 2)
+    hole = _erode(_gt(frame).measurable & (_gt(frame).material == syn.WALL) & near_board, 2)
     hole &= _erode(near_board, 12)
     assert hole.sum() > 20
-    np.testing.assert_allclose(depth[hole], frame.truth.depth_m[hole], rtol=0.01)
+    np.testing.assert_allclose(depth[hole], _gt(frame).depth_m[hole], rtol=0.01)
 
 
 def test_channels_follow_the_depth() -> None:
     """IR is interpolated where depth is; labels (nearest) stay input labels and match the ground truth."""
     _, _, _, frame = _scene()
     depth, ch = _registered('zbuffer')
-    assert ch['ir'].dtype == np.uint16 and ch['labels'].dtype == np.uint8
+    assert ch['ir'].dtype == np.uint16
+    assert ch['labels'].dtype == np.uint8
     np.testing.assert_array_equal(ch['ir'] > 0, np.isfinite(depth) & (ch['ir'] > 0))
     assert set(np.unique(ch['labels'])) <= set(np.unique(frame.labels))
     inner = _interior(frame, SURFACES)
-    assert np.mean(ch['labels'][inner] == frame.truth.material[inner]) > 0.9995
+    assert np.mean(ch['labels'][inner] == _gt(frame).material[inner]) > 0.9995
     assert (ch['labels'][~np.isfinite(depth)] == 0).all()
 
 
@@ -209,7 +211,8 @@ def test_mesh_fills_what_splatting_leaves_empty() -> None:
     inner = _interior(frame, SURFACES)
     cover = {m: np.isfinite(_registered(m)[0][inner]).mean() for m in METHODS}
     assert cover['splat'] < 0.2
-    assert cover['zbuffer'] > 0.999 and cover['tmrp'] > 0.999
+    assert cover['zbuffer'] > 0.999
+    assert cover['tmrp'] > 0.999
 
 
 def test_big_endian_and_strided_input() -> None:

@@ -4,13 +4,18 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import pytest
 
 from tmrp_ros.core import InputError, tmrp
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def _grid(xs: list[float], ys: list[float], values: np.ndarray) -> tuple[np.ndarray, ...]:
+
+def _grid(xs: list[float], ys: list[float], values: ArrayLike) -> tuple[np.ndarray, ...]:
     """Points of a regular source raster at target positions xs (columns) x ys (rows)."""
     rx, ry = np.meshgrid(np.arange(len(xs)), np.arange(len(ys)))
     x, y = np.meshgrid(xs, ys)
@@ -106,8 +111,10 @@ def test_invalid_points_leave_gaps_and_nan_is_absent() -> None:
     v_nan = v.copy()
     v_nan[~keep] = np.nan
     np.testing.assert_array_equal(np.isnan(cut), np.isnan(tmrp(x, y, v_nan, rx, ry, 5, 5)))
-    assert np.isnan(cut[4, 4]) and np.isnan(cut[3, 4])
-    assert np.isfinite(cut[2, 2]) and np.isfinite(cut[2, 4])
+    assert np.isnan(cut[4, 4])
+    assert np.isnan(cut[3, 4])
+    assert np.isfinite(cut[2, 2])
+    assert np.isfinite(cut[2, 4])
 
 
 def test_degenerate_triangle_does_not_poison() -> None:
@@ -142,8 +149,13 @@ def test_degenerate_triangle_does_not_poison() -> None:
 def test_bad_input_is_refused(kwargs: dict[str, object], match: str) -> None:
     """Each bad argument gets the package's error naming it."""
     args: dict[str, object] = {
-        'x': [0.0, 1.0, 0.0], 'y': [0.0, 0.0, 1.0], 'v': [1.0, 1.0, 1.0], 'rx': [0, 1, 0], 'ry': [0, 0, 1],
-        'height': 3, 'width': 3,
+        'x': [0.0, 1.0, 0.0],
+        'y': [0.0, 0.0, 1.0],
+        'v': [1.0, 1.0, 1.0],
+        'rx': [0, 1, 0],
+        'ry': [0, 0, 1],
+        'height': 3,
+        'width': 3,
     }
     args.update(kwargs)
     with pytest.raises(InputError, match=match):

@@ -53,9 +53,7 @@ def distort(x: float, y: float, model: int, k: np.ndarray) -> tuple[float, float
 
 
 @njit(cache=True, nogil=True)
-def _distort_jacobian(
-    x: float, y: float, k: np.ndarray
-) -> tuple[float, float, float, float, float, float]:
+def _distort_jacobian(x: float, y: float, k: np.ndarray) -> tuple[float, float, float, float, float, float]:
     """Rational model: distorted (xd, yd) and the Jacobian d(xd, yd)/d(x, y) as (j00, j01, j10, j11)."""
     r2 = x * x + y * y
     num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
@@ -197,7 +195,12 @@ def build_ray_table(
 
 @njit(cache=True, nogil=True, parallel=True)
 def project_points(
-    points: np.ndarray, intr: np.ndarray, model: int, k: np.ndarray, max_r2: float, uv_out: np.ndarray,
+    points: np.ndarray,
+    intr: np.ndarray,
+    model: int,
+    k: np.ndarray,
+    max_r2: float,
+    uv_out: np.ndarray,
     valid_out: np.ndarray,
 ) -> None:
     """Project (N, 3) float64 camera-frame points to (N, 2) pixels; invalid when Z <= 0, non-finite or outside the lens' domain."""
@@ -224,8 +227,14 @@ def project_points(
 
 @njit(cache=True, nogil=True, parallel=True)
 def unproject_pixels(
-    uv: np.ndarray, intr: np.ndarray, model: int, k: np.ndarray, max_r2: float, tol_px: float,
-    rays_out: np.ndarray, valid_out: np.ndarray,
+    uv: np.ndarray,
+    intr: np.ndarray,
+    model: int,
+    k: np.ndarray,
+    max_r2: float,
+    tol_px: float,
+    rays_out: np.ndarray,
+    valid_out: np.ndarray,
 ) -> None:
     """Undistort (N, 2) float64 pixels to (N, 2) normalized rays; NaN and False where not converged."""
     fx = intr[0]

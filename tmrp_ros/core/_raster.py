@@ -144,10 +144,8 @@ def _block_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
             for s in range(span):
                 for i in range(blk * BLOCK, i_end):
                     y = v[j + s, i]
-                    if y < a:
-                        a = y
-                    if y > b:
-                        b = y
+                    a = min(a, y)
+                    b = max(b, y)
             lo[j, blk] = a
             hi[j, blk] = b
     return lo, hi
@@ -162,7 +160,7 @@ def _band_of(b: int, n_bands: int, n_threads: int) -> int:
     return (b % per) * n_threads + b // per
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline='always')
 def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, float, float, float, float]:
     """Edge a->b as (origin x, origin y, dx, dy, sign) evaluated from its lexicographically smaller end."""
     if ax < bx or (ax == bx and ay < by):
@@ -170,7 +168,7 @@ def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, floa
     return bx, by, ax - bx, ay - by, -1.0
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline='always')
 def _bbox(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, width: int, y0: int, y1: int
 ) -> tuple[int, int, int, int]:
@@ -184,7 +182,7 @@ def _bbox(
     return int(fx0), int(fx1), int(fy0), int(fy1)
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline='always')
 def _edge_bound(s: float, dy: float) -> int:
     """Which end of a row interval an edge bounds: 1 the right end, -1 the left end, 0 none (horizontal)."""
     if dy == 0.0:
@@ -192,7 +190,7 @@ def _edge_bound(s: float, dy: float) -> int:
     return 1 if s * dy > 0.0 else -1
 
 
-@njit(cache=True, nogil=True, inline="always")
+@njit(cache=True, nogil=True, inline='always')
 def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
     """Narrow [lo, hi] by one edge crossing xc (closed: ceil for a left end, floor for a right end)."""
     if kind > 0:
@@ -543,10 +541,30 @@ _TILE = 16
 
 @njit(cache=True, nogil=True, inline='always')
 def _tmrp_accumulate(
-    r: int, x: int, w: float, dom: int, key: float, la: float, lb: float, lc: float,
-    ja: int, iia: int, jb: int, iib: int, jc: int, iic: int, ws: int, filter_mode: int,
-    vals: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray, count: np.ndarray,
-    best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray,
+    r: int,
+    x: int,
+    w: float,
+    dom: int,
+    key: float,
+    la: float,
+    lb: float,
+    lc: float,
+    ja: int,
+    iia: int,
+    jb: int,
+    iib: int,
+    jc: int,
+    iic: int,
+    ws: int,
+    filter_mode: int,
+    vals: np.ndarray,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_w: np.ndarray,
+    best_idx: np.ndarray,
+    box: np.ndarray,
 ) -> None:
     """Add one contribution to a pixel's weighted sums (and widen the box of dominant vertices summed)."""
     n = count[r, x]
@@ -574,12 +592,34 @@ def _tmrp_accumulate(
 
 @njit(cache=True, nogil=True, inline='always')
 def _tmrp_triangle(
-    phase: int, filter_mode: int,
-    ax: float, ay: float, ia: int, bx: float, by: float, ib: int, cx: float, cy: float, ic: int,
-    vals: np.ndarray, ws: int, y0: int, y1: int, width: int,
-    ref_val: np.ndarray, ref_idx: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray,
-    count: np.ndarray, best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray, rejected: np.ndarray,
-    dirty: np.ndarray, dirty_cols: np.ndarray,
+    phase: int,
+    filter_mode: int,
+    ax: float,
+    ay: float,
+    ia: int,
+    bx: float,
+    by: float,
+    ib: int,
+    cx: float,
+    cy: float,
+    ic: int,
+    vals: np.ndarray,
+    ws: int,
+    y0: int,
+    y1: int,
+    width: int,
+    ref_val: np.ndarray,
+    ref_idx: np.ndarray,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_w: np.ndarray,
+    best_idx: np.ndarray,
+    box: np.ndarray,
+    rejected: np.ndarray,
+    dirty: np.ndarray,
+    dirty_cols: np.ndarray,
 ) -> None:
     """
     Visit every pixel of one TMRP triangle (vertex flat indices ia, ib, ic).
@@ -694,18 +734,57 @@ def _tmrp_triangle(
                             rejected[r, x] = True
                             continue
             _tmrp_accumulate(
-                r, x, w, dom, key, la, lb, lc, ja, iia, jb, iib, jc, iic, ws, filter_mode,
-                vals, sum_w, sum_v, single_v, count, best_w, best_idx, box,
+                r,
+                x,
+                w,
+                dom,
+                key,
+                la,
+                lb,
+                lc,
+                ja,
+                iia,
+                jb,
+                iib,
+                jc,
+                iic,
+                ws,
+                filter_mode,
+                vals,
+                sum_w,
+                sum_v,
+                single_v,
+                count,
+                best_w,
+                best_idx,
+                box,
             )
 
 
 @njit(cache=True, nogil=True)
 def _tmrp_band_pass(
-    phase: int, filter_mode: int, u: np.ndarray, v: np.ndarray, vals: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-    y0: int, y1: int, width: int,
-    ref_val: np.ndarray, ref_idx: np.ndarray, sum_w: np.ndarray, sum_v: np.ndarray, single_v: np.ndarray,
-    count: np.ndarray, best_w: np.ndarray, best_idx: np.ndarray, box: np.ndarray, rejected: np.ndarray,
-    dirty: np.ndarray, dirty_cols: np.ndarray,
+    phase: int,
+    filter_mode: int,
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    y0: int,
+    y1: int,
+    width: int,
+    ref_val: np.ndarray,
+    ref_idx: np.ndarray,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_w: np.ndarray,
+    best_idx: np.ndarray,
+    box: np.ndarray,
+    rejected: np.ndarray,
+    dirty: np.ndarray,
+    dirty_cols: np.ndarray,
 ) -> None:
     """All cells of the source raster in row-major order, the reference's triangle order within each cell."""
     hs, ws = u.shape
@@ -742,9 +821,34 @@ def _tmrp_band_pass(
                     if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
                         continue
                     _tmrp_triangle(
-                        phase, filter_mode, ax, ay, pa, bx, by, pb, cx, cy, pc, vals, ws, y0, y1, width,
-                        ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected,
-                        dirty, dirty_cols,
+                        phase,
+                        filter_mode,
+                        ax,
+                        ay,
+                        pa,
+                        bx,
+                        by,
+                        pb,
+                        cx,
+                        cy,
+                        pc,
+                        vals,
+                        ws,
+                        y0,
+                        y1,
+                        width,
+                        ref_val,
+                        ref_idx,
+                        sum_w,
+                        sum_v,
+                        single_v,
+                        count,
+                        best_w,
+                        best_idx,
+                        box,
+                        rejected,
+                        dirty,
+                        dirty_cols,
                     )
 
 
@@ -785,7 +889,7 @@ def raster_tmrp(
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
-        tid = numba.get_thread_id()
+        tid = numba.get_thread_id()  # type: ignore[attr-defined]
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
@@ -817,8 +921,28 @@ def raster_tmrp(
             box[3, :rows] = -(2**30)
         dirty_cols[:] = False
         _tmrp_band_pass(
-            _TMRP_REFERENCE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
-            ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected, dirty, dirty_cols,
+            _TMRP_REFERENCE,
+            filter_mode,
+            u,
+            v,
+            vals,
+            lo,
+            hi,
+            y0,
+            y1,
+            width,
+            ref_val,
+            ref_idx,
+            sum_w,
+            sum_v,
+            single_v,
+            count,
+            best_w,
+            best_idx,
+            box,
+            rejected,
+            dirty,
+            dirty_cols,
         )
         if filter_mode != FILTER_NONE and dirty_cols.any():
             for r in range(rows):
@@ -831,8 +955,27 @@ def raster_tmrp(
                         for c in range(n_ch):
                             sum_v[c, r, x] = 0.0
             _tmrp_band_pass(
-                _TMRP_ACCUMULATE, filter_mode, u, v, vals, lo, hi, y0, y1, width,
-                ref_val, ref_idx, sum_w, sum_v, single_v, count, best_w, best_idx, box, rejected, dirty,
+                _TMRP_ACCUMULATE,
+                filter_mode,
+                u,
+                v,
+                vals,
+                lo,
+                hi,
+                y0,
+                y1,
+                width,
+                ref_val,
+                ref_idx,
+                sum_w,
+                sum_v,
+                single_v,
+                count,
+                best_w,
+                best_idx,
+                box,
+                rejected,
+                dirty,
                 dirty_cols,
             )
         for r in range(rows):
@@ -853,7 +996,7 @@ def finish_plane(
     src: np.ndarray, scale: float, round_int: bool, lo: float, hi: float, fill: float, out: np.ndarray
 ) -> None:
     """
-    out = src * scale, NaN -> fill; for integer outputs rounded half up and values outside [lo, hi] -> fill.
+    Out = src * scale, NaN -> fill; for integer outputs rounded half up and values outside [lo, hi] -> fill.
 
     src (H, W) float64 (a plane of the TMRP output), out (H, W) of any numeric dtype.
     """

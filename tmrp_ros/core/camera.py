@@ -18,7 +18,6 @@ Distortion models follow ROS' CameraInfo names: ``plumb_bob`` (k1 k2 p1 p2 k3), 
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 import math
 from pathlib import Path
@@ -73,7 +72,6 @@ class CameraInfoLike(Protocol):
     roi: RoiLike
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
 class CameraModel:
     """
     A calibrated camera: image size, intrinsic matrix and lens distortion.
@@ -93,27 +91,29 @@ class CameraModel:
     width: int
     height: int
     K: NDArray[np.float64]
-    D: tuple[float, ...] = ()
-    distortion_model: str = 'plumb_bob'
+    D: tuple[float, ...]
+    distortion_model: str
 
-    def __post_init__(self) -> None:
+    def __init__(
+        self, width: int, height: int, K: ArrayLike, D: ArrayLike = (), distortion_model: str = 'plumb_bob'
+    ) -> None:
         """Validate and normalise the fields."""
-        if isinstance(self.width, bool) or isinstance(self.height, bool):
-            msg = f'camera size must be integers, got width={self.width!r}, height={self.height!r}'
+        if isinstance(width, bool) or isinstance(height, bool):
+            msg = f'camera size must be integers, got width={width!r}, height={height!r}'
             raise CalibrationError(msg)
         try:
-            width = int(self.width)
-            height = int(self.height)
+            w_int = int(width)
+            h_int = int(height)
         except (TypeError, ValueError):
-            msg = f'camera size must be integers, got width={self.width!r}, height={self.height!r}'
+            msg = f'camera size must be integers, got width={width!r}, height={height!r}'
             raise CalibrationError(msg) from None
-        if width != self.width or height != self.height or width <= 0 or height <= 0:
-            msg = f'camera size must be positive integers, got width={self.width!r}, height={self.height!r}'
+        if w_int != width or h_int != height or w_int <= 0 or h_int <= 0:
+            msg = f'camera size must be positive integers, got width={width!r}, height={height!r}'
             raise CalibrationError(msg)
         try:
-            k_mat = np.array(self.K, dtype=np.float64)
+            k_mat = np.array(K, dtype=np.float64)
         except (TypeError, ValueError):
-            msg = f'K must be a 3x3 numeric matrix, got {self.K!r}'
+            msg = f'K must be a 3x3 numeric matrix, got {K!r}'
             raise CalibrationError(msg) from None
         if k_mat.size == 9:
             k_mat = k_mat.reshape(3, 3)
@@ -128,17 +128,14 @@ class CameraModel:
             msg = f'K must have the form [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {k_mat.tolist()}'
             raise CalibrationError(msg)
         k_mat.setflags(write=False)
-        model = _MODEL_ALIASES.get(self.distortion_model, self.distortion_model)
+        model = _MODEL_ALIASES.get(str(distortion_model), str(distortion_model))
         if model not in _D_LENGTHS:
-            msg = (
-                f'unknown distortion_model {self.distortion_model!r}; '
-                f'supported: {", ".join(sorted(_D_LENGTHS))}'
-            )
+            msg = f'unknown distortion_model {distortion_model!r}; supported: {", ".join(sorted(_D_LENGTHS))}'
             raise CalibrationError(msg)
         try:
-            d = tuple(float(c) for c in np.asarray(self.D, dtype=np.float64).ravel())
+            d = tuple(float(c) for c in np.asarray(D, dtype=np.float64).ravel())
         except (TypeError, ValueError):
-            msg = f'D must be a sequence of numbers, got {self.D!r}'
+            msg = f'D must be a sequence of numbers, got {D!r}'
             raise CalibrationError(msg) from None
         if len(d) not in _D_LENGTHS[model]:
             msg = f'{model} takes {_D_LENGTHS[model]} distortion coefficients, got {len(d)}: {list(d)}'
@@ -146,11 +143,23 @@ class CameraModel:
         if not all(math.isfinite(c) for c in d):
             msg = f'distortion coefficients must be finite, got {list(d)}'
             raise CalibrationError(msg)
-        object.__setattr__(self, 'width', width)
-        object.__setattr__(self, 'height', height)
+        object.__setattr__(self, 'width', w_int)
+        object.__setattr__(self, 'height', h_int)
         object.__setattr__(self, 'K', k_mat)
         object.__setattr__(self, 'D', d)
         object.__setattr__(self, 'distortion_model', model)
+
+    def __setattr__(self, name: str, value: object) -> None:
+        """Camera models are immutable (their ray tables are cached)."""
+        msg = f'CameraModel is immutable; cannot set {name!r}'
+        raise AttributeError(msg)
+
+    def __repr__(self) -> str:
+        """Readable form."""
+        return (
+            f'CameraModel(width={self.width}, height={self.height}, K={self.K.tolist()}, D={self.D}, '
+            f'distortion_model={self.distortion_model!r})'
+        )
 
     # ---------------------------------------------------------------- equality
     def __eq__(self, other: object) -> bool:
@@ -277,17 +286,13 @@ class CameraModel:
         """
         intr, code, coeffs, max_r2 = self.kernel_params
         rays = np.empty((self.height, self.width, 2), dtype=np.float64)
-        _lens.build_ray_table(
-            self.width, self.height, intr, code, coeffs, max_r2, UNDISTORT_TOLERANCE_PX, rays
-        )
+        _lens.build_ray_table(self.width, self.height, intr, code, coeffs, max_r2, UNDISTORT_TOLERANCE_PX, rays)
         rays.setflags(write=False)
         return rays
 
     # ---------------------------------------------------------------- constructors
     @classmethod
-    def from_camera_info(
-        cls, info: CameraInfoLike, calibration: Literal['raw', 'rectified'] = 'raw'
-    ) -> CameraModel:
+    def from_camera_info(cls, info: CameraInfoLike, calibration: Literal['raw', 'rectified'] = 'raw') -> CameraModel:
         """
         Build the model of the image a CameraInfo describes.
 
@@ -323,20 +328,20 @@ class CameraModel:
                 msg = f'ROI (x={x0}, y={y0}, w={roi_w}, h={roi_h}) does not fit the {full_w}x{full_h} image'
                 raise CalibrationError(msg)
         if calibration == 'rectified':
-            p = np.asarray(info.p, dtype=np.float64).ravel()
-            if p.size != 12:
-                msg = f'P must have 12 elements, got {p.size}'
+            p_flat = np.asarray(info.p, dtype=np.float64).ravel()
+            if p_flat.size != 12:
+                msg = f'P must have 12 elements, got {p_flat.size}'
                 raise CalibrationError(msg)
-            p = p.reshape(3, 4)
+            p = p_flat.reshape(3, 4)
             k = np.array([[p[0, 0], p[0, 1], p[0, 2]], [0.0, p[1, 1], p[1, 2]], [0.0, 0.0, 1.0]])
             d: tuple[float, ...] = ()
             model = 'plumb_bob'
         else:
-            k = np.asarray(info.k, dtype=np.float64).ravel()
-            if k.size != 9:
-                msg = f'K must have 9 elements, got {k.size}'
+            k_flat = np.asarray(info.k, dtype=np.float64).ravel()
+            if k_flat.size != 9:
+                msg = f'K must have 9 elements, got {k_flat.size}'
                 raise CalibrationError(msg)
-            k = k.reshape(3, 3).copy()
+            k = k_flat.reshape(3, 3).copy()
             d = tuple(float(c) for c in info.d)
             model = info.distortion_model
         k = k.copy()
@@ -374,8 +379,8 @@ class CameraModel:
             width = doc['image_width']
             height = doc['image_height']
             if calibration == 'rectified':
-                p = np.asarray(doc['projection_matrix']['data'], dtype=np.float64).reshape(3, 4)
-                k = np.array([[p[0, 0], p[0, 1], p[0, 2]], [0.0, p[1, 1], p[1, 2]], [0.0, 0.0, 1.0]])
+                p34 = np.asarray(doc['projection_matrix']['data'], dtype=np.float64).reshape(3, 4)
+                k = np.array([[p34[0, 0], p34[0, 1], p34[0, 2]], [0.0, p34[1, 1], p34[1, 2]], [0.0, 0.0, 1.0]])
                 return cls(width=width, height=height, K=k)
             k = np.asarray(doc['camera_matrix']['data'], dtype=np.float64).reshape(3, 3)
             dist = doc.get('distortion_coefficients') or {'data': []}
@@ -407,7 +412,7 @@ class CameraModel:
             'rectification_matrix': {'rows': 3, 'cols': 3, 'data': [float(v) for v in np.eye(3).ravel()]},
             'projection_matrix': {'rows': 3, 'cols': 4, 'data': [float(v) for v in p.ravel()]},
         }
-        return yaml.safe_dump(doc, sort_keys=False)
+        return str(yaml.safe_dump(doc, sort_keys=False))
 
     def scaled(self, width: int, height: int) -> CameraModel:
         """The same lens resampled to another image size (pixel-centre convention kept)."""

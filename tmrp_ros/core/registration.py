@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -70,8 +70,8 @@ class RegistrationResult:
         valid_source_points: how many source pixels became vertices (valid depth that lands in the target lens).
     """
 
-    depth: NDArray[np.generic]
-    channels: dict[str, NDArray[np.generic]]
+    depth: NDArray[Any]
+    channels: dict[str, NDArray[Any]]
     valid_source_points: int
 
     @property
@@ -82,11 +82,11 @@ class RegistrationResult:
         return np.asarray(np.isfinite(self.depth))
 
 
-def _fill_for(dtype: np.dtype[np.generic]) -> float:
+def _fill_for(dtype: np.dtype[Any]) -> float:
     return math.nan if np.issubdtype(dtype, np.floating) else 0.0
 
 
-def _native(arr: NDArray[np.generic]) -> NDArray[np.generic]:
+def _native(arr: NDArray[Any]) -> NDArray[Any]:
     """C-contiguous, native byte order (numba needs both); no copy when it already is."""
     if not arr.dtype.isnative:
         arr = arr.astype(arr.dtype.newbyteorder('='))
@@ -122,7 +122,7 @@ class Registration:
         self,
         source: CameraModel,
         target: CameraModel,
-        T_target_source: RigidTransform,  # noqa: N803 - the convention's name
+        T_target_source: RigidTransform,
         method: Method = 'zbuffer',
         filter: Literal['none', 'min', 'max'] = 'min',  # noqa: A002 - the paper's name
         *,
@@ -205,7 +205,7 @@ class Registration:
 
     def _check_frame(
         self, depth: object, channels: Mapping[str, object] | None
-    ) -> tuple[NDArray[np.generic], dict[str, NDArray[np.generic]]]:
+    ) -> tuple[NDArray[Any], dict[str, NDArray[Any]]]:
         hs, ws = self.source.height, self.source.width
         if not isinstance(depth, np.ndarray):
             msg = f'depth must be a numpy array, got {type(depth).__name__}'
@@ -216,7 +216,7 @@ class Registration:
         if depth.shape != (hs, ws):
             msg = f'depth has shape {depth.shape} but the source camera is {ws}x{hs} (expects ({hs}, {ws}))'
             raise InputError(msg)
-        chans: dict[str, NDArray[np.generic]] = {}
+        chans: dict[str, NDArray[Any]] = {}
         for name, arr in (channels or {}).items():
             if not isinstance(arr, np.ndarray):
                 msg = f'channel {name!r} must be a numpy array, got {type(arr).__name__}'
@@ -232,9 +232,7 @@ class Registration:
             chans[str(name)] = _native(arr)
         return _native(depth), chans
 
-    def register(
-        self, depth: NDArray[np.generic], channels: Mapping[str, NDArray[np.generic]] | None = None
-    ) -> RegistrationResult:
+    def register(self, depth: NDArray[Any], channels: Mapping[str, NDArray[Any]] | None = None) -> RegistrationResult:
         """
         Register one frame.
 
@@ -254,24 +252,53 @@ class Registration:
         scale = 0.001 if depth_arr.dtype == np.uint16 else 1.0
         intr, model, coeffs, max_r2 = self._lens
         n_valid = _raster.compute_vertices(
-            depth_arr, scale, self._rays, self._rot, self._trans, intr, model, coeffs, max_r2,
-            self.depth_min_m, self.depth_max_m, self._u, self._v, self._z,
+            depth_arr,
+            scale,
+            self._rays,
+            self._rot,
+            self._trans,
+            intr,
+            model,
+            coeffs,
+            max_r2,
+            self.depth_min_m,
+            self.depth_max_m,
+            self._u,
+            self._v,
+            self._z,
         )
         out_mm = depth_arr.dtype == np.uint16
         out_depth = np.empty((ht, wt), depth_arr.dtype)
-        out_chans: dict[str, NDArray[np.generic]] = {}
+        out_chans: dict[str, NDArray[Any]] = {}
         if self.method == 'tmrp':
             self._register_tmrp(depth_arr.dtype, chans, out_depth, out_chans)
             return RegistrationResult(out_depth, out_chans, n_valid)
         if self.method == 'zbuffer':
             _raster.raster_zbuffer(
-                self._u, self._v, self._z, self.discontinuity_ratio, self._band_rows, self._threads,
-                self._zbuf, self._ids, bool(chans), out_mm, out_depth,
+                self._u,
+                self._v,
+                self._z,
+                self.discontinuity_ratio,
+                self._band_rows,
+                self._threads,
+                self._zbuf,
+                self._ids,
+                bool(chans),
+                out_mm,
+                out_depth,
             )
         else:
             _raster.raster_splat(
-                self._u, self._v, self._z, self._band_rows, self._threads, self._zbuf, self._ids, bool(chans),
-                out_mm, out_depth,
+                self._u,
+                self._v,
+                self._z,
+                self._band_rows,
+                self._threads,
+                self._zbuf,
+                self._ids,
+                bool(chans),
+                out_mm,
+                out_depth,
             )
         for name, chan in chans.items():
             out = np.empty((ht, wt), chan.dtype)
@@ -281,18 +308,16 @@ class Registration:
             else:
                 nearest = self.interpolation_of(name) == 'nearest'
                 round_int = not np.issubdtype(chan.dtype, np.floating)
-                _raster.gather_mesh_channel(
-                    self._ids, self._u, self._v, self._z, chan, nearest, round_int, fill, out
-                )
+                _raster.gather_mesh_channel(self._ids, self._u, self._v, self._z, chan, nearest, round_int, fill, out)
             out_chans[name] = out
         return RegistrationResult(out_depth, out_chans, n_valid)
 
     def _register_tmrp(
         self,
-        depth_dtype: np.dtype[np.generic],
-        chans: dict[str, NDArray[np.generic]],
-        out_depth: NDArray[np.generic],
-        out_chans: dict[str, NDArray[np.generic]],
+        depth_dtype: np.dtype[Any],
+        chans: dict[str, NDArray[Any]],
+        out_depth: NDArray[Any],
+        out_chans: dict[str, NDArray[Any]],
     ) -> None:
         ht, wt = self.target.height, self.target.width
         hs, ws = self.source.height, self.source.width
@@ -333,16 +358,21 @@ def warm_up(methods: tuple[str, ...] = METHODS) -> None:
     Covers uint16 and float32 depth, distorted and undistorted lenses, and uint8/uint16/float32 channels with both
     interpolations, so that the first real frame runs at full speed.
     """
-    src = CameraModel(width=8, height=6, K=[[6.0, 0, 3.5], [0, 6.0, 2.5], [0, 0, 1]], D=(0.01, 0.0, 0.0, 0.0, 0.0))
-    dst = CameraModel(
-        width=16, height=12, K=[[12.0, 0, 7.5], [0, 12.0, 5.5], [0, 0, 1]],
-        D=(0.01, 0.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0), distortion_model='rational_polynomial',
+    src = CameraModel(
+        width=8, height=6, K=[[6.0, 0.0, 3.5], [0.0, 6.0, 2.5], [0.0, 0.0, 1.0]], D=(0.01, 0.0, 0.0, 0.0, 0.0)
     )
-    plain = CameraModel(width=16, height=12, K=[[12.0, 0, 7.5], [0, 12.0, 5.5], [0, 0, 1]])
+    dst = CameraModel(
+        width=16,
+        height=12,
+        K=[[12.0, 0.0, 7.5], [0.0, 12.0, 5.5], [0.0, 0.0, 1.0]],
+        D=(0.01, 0.0, 0.0, 0.0, 0.0, 0.001, 0.0, 0.0),
+        distortion_model='rational_polynomial',
+    )
+    plain = CameraModel(width=16, height=12, K=[[12.0, 0.0, 7.5], [0.0, 12.0, 5.5], [0.0, 0.0, 1.0]])
     t = RigidTransform.from_rpy([0.01, 0.0, 0.0], [0.0, 0.01, 0.0])
     depth_mm = np.full((6, 8), 1000, np.uint16)
     depth_m = np.full((6, 8), 1.0, np.float32)
-    chans = {
+    chans: dict[str, NDArray[Any]] = {
         'u8': np.ones((6, 8), np.uint8),
         'u16': np.ones((6, 8), np.uint16),
         'f32': np.ones((6, 8), np.float32),

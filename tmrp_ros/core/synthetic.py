@@ -65,15 +65,17 @@ def camera_pair(
     sw, sh = source_size
     # NFOV unbinned: fx = fy = 504.6 at 640x576, principal point (332.8, 348.8)
     s = sw / 640.0
-    k_src = np.array([[504.6 * s, 0, (332.8 + 0.5) * s - 0.5], [0, 504.7 * sh / 576.0, (348.8 + 0.5) * sh / 576.0 - 0.5],
-                      [0, 0, 1]])
+    k_src = np.array(
+        [[504.6 * s, 0, (332.8 + 0.5) * s - 0.5], [0, 504.7 * sh / 576.0, (348.8 + 0.5) * sh / 576.0 - 0.5], [0, 0, 1]]
+    )
     tw, th = target_size
     # colour at 4096x3072 (4:3): fx 1957.7, fy 1958.2, cx 2047.4, cy 1555.8; 16:9 modes crop rows of the 4:3 image
     sc = tw / 4096.0
     full_h = 3072.0 * sc
     crop = (full_h - th) / 2.0
-    k_dst = np.array([[1957.7 * sc, 0, (2047.4 + 0.5) * sc - 0.5], [0, 1958.2 * sc, (1555.8 + 0.5) * sc - 0.5 - crop],
-                      [0, 0, 1]])
+    k_dst = np.array(
+        [[1957.7 * sc, 0, (2047.4 + 0.5) * sc - 0.5], [0, 1958.2 * sc, (1555.8 + 0.5) * sc - 0.5 - crop], [0, 0, 1]]
+    )
     d_src = _DEPTH_D if distorted else ()
     d_dst = _COLOR_D if distorted else ()
     model = 'rational_polynomial' if distorted else 'plumb_bob'
@@ -93,7 +95,9 @@ class Scene:
         """The moving sphere's centre."""
         return np.array([-0.42 + 0.12 * math.sin(2 * math.pi * self.t / 4.0), 0.08, 1.45])
 
-    def cast(self, origin: NDArray[np.float64], dirs: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+    def cast(
+        self, origin: NDArray[np.float64], dirs: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
         """
         First hit along rays ``origin + s * dirs``.
 
@@ -189,12 +193,14 @@ class SyntheticFrame:
 
 def _pixel_rays(cam: CameraModel) -> NDArray[np.float64]:
     rays = cam.ray_table
-    dirs = np.concatenate([rays, np.ones(rays.shape[:2] + (1,))], axis=2)
+    dirs = np.concatenate([rays, np.ones((*rays.shape[:2], 1))], axis=2)
     return dirs.reshape(-1, 3)
 
 
 def render_frame(
-    source: CameraModel, target: CameraModel | None = None, T_target_source: RigidTransform | None = None,
+    source: CameraModel,
+    target: CameraModel | None = None,
+    T_target_source: RigidTransform | None = None,
     t: float = 0.0,
 ) -> SyntheticFrame:
     """
@@ -207,7 +213,6 @@ def render_frame(
     dirs = _pixel_rays(source)
     s, mat = scene.cast(np.zeros(3), dirs)
     ok = np.isfinite(s) & (mat != NO_RETURN) & (mat != NOTHING) & np.isfinite(dirs[:, 0])
-    depth_m = np.where(ok, s, np.nan).reshape(source.height, source.width)
     depth_mm = np.where(ok, np.round(s * 1000.0), 0).clip(0, 65535).astype(np.uint16)
     depth_mm = depth_mm.reshape(source.height, source.width)
     # depth in mm is what the camera reports; the float image is the same measurement in metres
@@ -223,8 +228,8 @@ def render_frame(
         hit = np.isfinite(ts) & np.isfinite(tdirs[:, 0])
         p_src = origin + np.where(hit, ts, 0)[:, None] * tdirs
         uv, valid = source.project(p_src)
-        inside = valid & (uv[:, 0] >= 0) & (uv[:, 0] <= source.width - 1) & (uv[:, 1] >= 0) & (
-            uv[:, 1] <= source.height - 1
+        inside = (
+            valid & (uv[:, 0] >= 0) & (uv[:, 0] <= source.width - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= source.height - 1)
         )
         back, _ = scene.cast(np.zeros(3), p_src / np.where(hit, p_src[:, 2], 1.0)[:, None])
         seen = np.abs(back - p_src[:, 2]) <= 1e-6 + 1e-5 * p_src[:, 2]
@@ -236,5 +241,10 @@ def render_frame(
             measurable=measurable.reshape(shape),
             occluded=(hit & inside & ~seen & (tmat != NO_RETURN)).reshape(shape),
         )
-    return SyntheticFrame(depth_mm=depth_mm, depth_m=depth_f.astype(np.float32), ir=ir.reshape(depth_mm.shape),
-                          labels=labels.reshape(depth_mm.shape), truth=truth)
+    return SyntheticFrame(
+        depth_mm=depth_mm,
+        depth_m=depth_f.astype(np.float32),
+        ir=ir.reshape(depth_mm.shape),
+        labels=labels.reshape(depth_mm.shape),
+        truth=truth,
+    )

@@ -93,8 +93,13 @@ class TmrpScratch:
         )
 
     def run(
-        self, u: NDArray[np.float64], v: NDArray[np.float64], vals: NDArray[np.float64], mode: int,
-        out: NDArray[np.float64], best_vertex: NDArray[np.int32],
+        self,
+        u: NDArray[np.float64],
+        v: NDArray[np.float64],
+        vals: NDArray[np.float64],
+        mode: int,
+        out: NDArray[np.float64],
+        best_vertex: NDArray[np.int32],
     ) -> None:
         """Run the kernel into out (C, H, W) and best_vertex (H, W)."""
         _raster.raster_tmrp(u, v, vals, mode, self.band_rows, self.threads, *self.arrays, out, best_vertex)
@@ -202,6 +207,12 @@ def tmrp(
     vals[0, flat[keep]] = vs[keep]
     best = np.empty((height, width), np.int32)
     scratch = TmrpScratch(width, 1, max(1, numba.get_num_threads()))
-    scratch.run(grid_u.reshape(hr, wr), grid_v.reshape(hr, wr), vals.reshape(1, hr, wr), mode,
-                out.reshape(1, height, width), best)
+    scratch.run(
+        grid_u.reshape(hr, wr),
+        grid_v.reshape(hr, wr),
+        vals.reshape(1, hr, wr),
+        mode,
+        out.reshape(1, height, width),
+        best,
+    )
     return out

@@ -10,7 +10,6 @@ inverts them; :meth:`RigidTransform.inverse` does that. Translations are in metr
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import TYPE_CHECKING
 
@@ -43,7 +42,6 @@ def _as_float_array(value: ArrayLike, shape: tuple[int, ...], name: str) -> NDAr
     return arr
 
 
-@dataclasses.dataclass(frozen=True, eq=False)
 class RigidTransform:
     """
     A rotation and a translation, ``p_target = rotation @ p_source + translation``.
@@ -59,10 +57,10 @@ class RigidTransform:
     rotation: NDArray[np.float64]
     translation: NDArray[np.float64]
 
-    def __post_init__(self) -> None:
+    def __init__(self, rotation: ArrayLike, translation: ArrayLike) -> None:
         """Validate the rotation and freeze the arrays."""
-        rot = _as_float_array(self.rotation, (3, 3), 'rotation')
-        trans = _as_float_array(self.translation, (3,), 'translation')
+        rot = _as_float_array(rotation, (3, 3), 'rotation')
+        trans = _as_float_array(translation, (3,), 'translation')
         err = float(np.max(np.abs(rot.T @ rot - np.eye(3))))
         det = float(np.linalg.det(rot))
         if err > ORTHONORMAL_TOLERANCE or abs(det - 1.0) > ORTHONORMAL_TOLERANCE:
@@ -76,13 +74,17 @@ class RigidTransform:
         object.__setattr__(self, 'rotation', rot)
         object.__setattr__(self, 'translation', trans)
 
+    def __setattr__(self, name: str, value: object) -> None:
+        """Transforms are immutable."""
+        msg = f'RigidTransform is immutable; cannot set {name!r}'
+        raise AttributeError(msg)
+
     def __eq__(self, other: object) -> bool:
         """Exact equality of rotation and translation."""
         if not isinstance(other, RigidTransform):
             return NotImplemented
         return bool(
-            np.array_equal(self.rotation, other.rotation)
-            and np.array_equal(self.translation, other.translation)
+            np.array_equal(self.rotation, other.rotation) and np.array_equal(self.translation, other.translation)
         )
 
     def __hash__(self) -> int:

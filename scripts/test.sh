@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The README's test command: lint, type-check and run every test (ROS tests start real processes on loopback DDS).
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+bash scripts/setup_venv.sh
+VENV=${TMRP_VENV:-.venv}
+export PATH="$PWD/$VENV/bin:$PATH"
+# Our machines send nothing beyond loopback: every ROS participant started by the tests discovers on localhost only.
+export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (RANDOM % 90) + 5 ))}
+ruff check tmrp_ros test
+ruff format --check tmrp_ros test
+mypy
+run_pytest() { python -m pytest "$@"; }
+if [ "$(id -u)" = 0 ] && command -v unshare >/dev/null && unshare -n true 2>/dev/null; then
+  # a network namespace with loopback only: nothing can leave the machine, whatever a library does
+  unshare -n bash -c 'ip link set lo up 2>/dev/null || true; exec python -m pytest "$@"' _ "$@"
+else
+  run_pytest "$@"
+fi

@@ -1,0 +1,42 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Build for both colcon (ament_python) and pip."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = 'tmrp_ros'
+
+setup(
+    name=PACKAGE,
+    version='0.1.0',
+    description='TMRP depth (and IR, thermal, label) registration into a high-resolution camera, for ROS 2.',
+    license='Apache-2.0',
+    python_requires='>=3.10',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={PACKAGE: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
+        ('share/' + PACKAGE, ['package.xml']),
+        ('share/' + PACKAGE + '/config', glob('config/*.yaml') + glob('config/*.xml')),
+        ('share/' + PACKAGE + '/launch', glob('launch/*.py')),
+    ],
+    # No ros-* wheels here: users of an apt ROS install have rclpy and the messages already.
+    install_requires=['setuptools', 'numpy>=1.24', 'numba>=0.59', 'opencv-python-headless>=4.8', 'pyyaml'],
+    extras_require={
+        'ros': [
+            'ros-kilted-rclpy[fastrtps]',
+            'ros-kilted-sensor-msgs',
+            'ros-kilted-diagnostic-msgs',
+        ],
+        'bag': ['rosbags>=0.11'],
+        'test': ['pytest>=8', 'mypy>=1.10', 'ruff>=0.6'],
+    },
+    zip_safe=True,
+    entry_points={
+        'console_scripts': [
+            'tmrp_bench = tmrp_ros.bench:main',
+        ],
+    },
+)

@@ -1,0 +1,81 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Image <-> numpy conversion: encodings, step padding, byte order, bad messages."""
+
+from __future__ import annotations
+
+import types
+
+import numpy as np
+import pytest
+
+from tmrp_ros.core import EncodingError
+from tmrp_ros.msgconv import fill_image, image_to_array
+
+
+def _msg(arr: np.ndarray, encoding: str, *, pad: int = 0, big: bool = False) -> types.SimpleNamespace:
+    a = arr.astype(arr.dtype.newbyteorder('>' if big else '<'))
+    row = a.reshape(a.shape[0], -1).view(np.uint8)
+    padded = np.zeros((a.shape[0], row.shape[1] + pad), np.uint8)
+    padded[:, : row.shape[1]] = row
+    return types.SimpleNamespace(
+        height=a.shape[0],
+        width=a.shape[1],
+        encoding=encoding,
+        is_bigendian=int(big),
+        step=padded.shape[1],
+        data=padded.tobytes(),
+    )
+
+
+@pytest.mark.parametrize(
+    ('dtype', 'encoding'),
+    [(np.uint16, '16UC1'), (np.float32, '32FC1'), (np.uint8, 'mono8'), (np.uint16, 'mono16'), (np.uint8, '8UC1')],
+)
+@pytest.mark.parametrize('pad', [0, 6])
+@pytest.mark.parametrize('big', [False, True])
+def test_round_trip(dtype: type, encoding: str, pad: int, big: bool) -> None:
+    """Every single-channel encoding reads back exactly, with row padding and either byte order."""
+    arr: np.ndarray = (np.arange(5 * 7).reshape(5, 7) * 3).astype(dtype)
+    got = image_to_array(_msg(arr, encoding, pad=pad, big=big))
+    assert got.dtype == np.dtype(dtype)
+    np.testing.assert_array_equal(got, arr)
+    out = types.SimpleNamespace()
+    fill_image(out, got, encoding)
+    back = image_to_array(out)
+    np.testing.assert_array_equal(back, arr)
+    assert out.step == 7 * np.dtype(dtype).itemsize
+
+
+def test_native_input_is_a_view() -> None:
+    """No copy on the way in when the byte order is native and the buffer is writable."""
+    arr = np.arange(12, dtype=np.uint16).reshape(3, 4)
+    msg = _msg(arr, '16UC1')
+    msg.data = bytearray(msg.data)
+    view = image_to_array(msg)
+    view[0, 0] = 999
+    assert np.frombuffer(msg.data, np.uint16)[0] == 999
+
+
+@pytest.mark.parametrize(
+    ('change', 'match'),
+    [
+        ({'encoding': 'yuv422'}, 'unsupported encoding'),
+        ({'step': 3}, 'step'),
+        ({'data': b'\x00' * 10}, 'data holds 10 bytes'),
+        ({'height': 0}, 'positive'),
+    ],
+)
+def test_bad_messages_raise_encoding_error(change: dict[str, object], match: str) -> None:
+    """Malformed images are refused with a message naming the problem."""
+    msg = _msg(np.zeros((4, 4), np.uint16), '16UC1')
+    for key, value in change.items():
+        setattr(msg, key, value)
+    with pytest.raises(EncodingError, match=match):
+        image_to_array(msg)
+
+
+def test_allowed_encodings_are_enforced() -> None:
+    """A depth input refuses a colour image."""
+    with pytest.raises(EncodingError, match='accepted: 16UC1, 32FC1'):
+        image_to_array(_msg(np.zeros((2, 2), np.uint8), 'mono8'), allowed=('16UC1', '32FC1'))

@@ -1,0 +1,160 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+Core benchmark: per-frame time and peak memory of each registration method at the paper's experiment sizes.
+
+``python -m tmrp_ros.bench`` runs every (experiment, method) in a fresh child process, so that each peak RSS is
+that method's own; each child also times OpenCV's ``cv2.registerDepth`` (a plain splat) on the same input, in the
+same process, and prints the ratio. ``--quality`` adds the fill and error figures of each method on the ray-cast
+ground truth of experiment #1. Kernels are compiled once (numba cache) and warmed before timing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+from typing import Any
+
+EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
+    '1': ((320, 288), (2560, 1440)),
+    '2': ((640, 576), (4096, 3072)),
+}
+METHODS = ('zbuffer', 'tmrp', 'splat')
+
+
+def _rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _child(experiment: str, method: str, frames: int) -> dict[str, Any]:
+    """Time one method (and cv2.registerDepth) in this process; returns the figures."""
+    import cv2
+    import numpy as np
+
+    from tmrp_ros.core import Registration, warm_up
+    from tmrp_ros.core.synthetic import camera_pair, render_frame
+
+    warm_up((method,))
+    src_size, dst_size = EXPERIMENTS[experiment]
+    source, target, t = camera_pair(src_size, dst_size)
+    depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
+    rss_before = _rss_mib()
+    reg = Registration(source, target, t, method)  # type: ignore[arg-type]
+    reg.register(depth_frames[0])
+    times = []
+    for k in range(frames):
+        t0 = time.perf_counter()
+        reg.register(depth_frames[k % 4])
+        times.append(time.perf_counter() - t0)
+    rss_peak = _rss_mib()
+    rt = t.matrix.astype(np.float32)
+    cv_times = []
+    for k in range(max(3, frames // 4)):
+        t0 = time.perf_counter()
+        cv2.registerDepth(
+            source.K.astype(np.float32),
+            target.K.astype(np.float32),
+            np.asarray(target.D, np.float32),
+            rt,
+            depth_frames[k % 4],
+            (target.width, target.height),
+        )
+        cv_times.append(time.perf_counter() - t0)
+    return {
+        'experiment': experiment,
+        'method': method,
+        'median_ms': 1000 * statistics.median(times),
+        'min_ms': 1000 * min(times),
+        'cv2_median_ms': 1000 * statistics.median(cv_times),
+        'rss_before_mib': rss_before,
+        'rss_peak_mib': rss_peak,
+        'threads': __import__('numba').get_num_threads(),
+    }
+
+
+def _quality() -> list[dict[str, Any]]:
+    """Fill and error of each method against the ray-cast truth of experiment #1."""
+    import numpy as np
+
+    from tmrp_ros.core import Registration
+    from tmrp_ros.core.synthetic import camera_pair, render_frame
+
+    src_size, dst_size = EXPERIMENTS['1']
+    source, target, t = camera_pair(src_size, dst_size)
+    frame = render_frame(source, target, t, t=0.7)
+    assert frame.truth is not None
+    truth = frame.truth
+    rows = []
+    for method in METHODS:
+        depth = Registration(source, target, t, method).register(frame.depth_m).depth  # type: ignore[arg-type]
+        filled = np.isfinite(depth)
+        meas = truth.measurable
+        wrong = filled & meas & (np.abs(depth - truth.depth_m) > 0.02 * truth.depth_m)
+        rows.append(
+            {
+                'method': method,
+                'filled_pct': 100.0 * (filled & meas).sum() / meas.sum(),
+                'wrong_pct': 100.0 * wrong.sum() / max(1, filled.sum()),
+                'leak_pct': 100.0 * (filled & ~meas).sum() / max(1, filled.sum()),
+                'shadow_filled_pct': 100.0 * (filled & truth.occluded).sum() / max(1, truth.occluded.sum()),
+            }
+        )
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print a table."""
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--experiments', default='1,2', help='comma-separated: 1 (320x288->2560x1440), 2')
+    parser.add_argument('--methods', default=','.join(METHODS))
+    parser.add_argument('--frames', type=int, default=30, help='timed frames per method')
+    parser.add_argument('--quality', action='store_true', help='also print fill/error on the ray-cast truth')
+    parser.add_argument('--child', nargs=2, metavar=('EXPERIMENT', 'METHOD'), help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        print(json.dumps(_child(args.child[0], args.child[1], args.frames)))
+        return 0
+    print(
+        f'tmrp_ros core bench: {os.cpu_count()} CPUs, medians over {args.frames} frames, each method in its own '
+        'process (peak RSS is that process), cv2.registerDepth timed in the same process'
+    )
+    header = (
+        f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cv2 ms":>8} '
+        f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7}'
+    )
+    print(header)
+    for exp in args.experiments.split(','):
+        (sw, sh), (tw, th) = EXPERIMENTS[exp]
+        for method in args.methods.split(','):
+            out = subprocess.run(
+                [sys.executable, '-m', 'tmrp_ros.bench', '--frames', str(args.frames), '--child', exp, method],
+                check=True,
+                capture_output=True,
+                text=True,
+            )
+            r = json.loads(out.stdout.strip().splitlines()[-1])
+            print(
+                f'{exp:>3} {f"{sw}x{sh}->{tw}x{th}":>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} '
+                f'{r["cv2_median_ms"]:8.1f} {r["cv2_median_ms"] / r["median_ms"]:8.1f} '
+                f'{r["rss_peak_mib"]:8.0f} {r["rss_before_mib"]:7.0f}',
+                flush=True,
+            )
+    if args.quality:
+        print('\nquality at #1 on the ray-cast truth (wrong: |dz| > 2 %; leak: filled where the source cannot see)')
+        print(f'{"method":>8} {"filled %":>9} {"wrong %":>8} {"leak %":>7} {"shadows filled %":>17}')
+        for q in _quality():
+            print(
+                f'{q["method"]:>8} {q["filled_pct"]:9.2f} {q["wrong_pct"]:8.3f} {q["leak_pct"]:7.3f} '
+                f'{q["shadow_filled_pct"]:17.2f}'
+            )
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

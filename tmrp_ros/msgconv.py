@@ -1,0 +1,148 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+sensor_msgs/Image <-> numpy without cv_bridge, and CameraInfo -> CameraModel. ROS-free.
+
+Works on anything with the message's field names (rclpy messages, rosbags messages), so the node and the bag tool
+share it. In: a zero-copy (H, W[, C]) view of ``msg.data`` honouring ``step`` padding (a byte-swapped copy when
+``is_bigendian`` differs from this machine). Out: one copy into a fresh ``array('B')`` assigned past the setter's
+second copy. Encodings (REP 118): depth ``16UC1`` (mm, 0 invalid) and ``32FC1`` (m, NaN invalid); channels
+``mono8``, ``8UC1``, ``mono16``, ``16UC1``, ``32FC1``; colour ``rgb8``, ``bgr8``, ``rgba8``, ``bgra8``.
+"""
+
+from __future__ import annotations
+
+import array
+import sys
+from typing import TYPE_CHECKING, Any, Protocol
+
+import numpy as np
+
+from tmrp_ros.core.errors import EncodingError
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+__all__ = ['DEPTH_ENCODINGS', 'ENCODINGS', 'ImageLike', 'encoding_for', 'fill_image', 'image_to_array']
+
+#: encoding -> (dtype, channels)
+ENCODINGS: dict[str, tuple[np.dtype[Any], int]] = {
+    '16UC1': (np.dtype(np.uint16), 1),
+    'mono16': (np.dtype(np.uint16), 1),
+    '32FC1': (np.dtype(np.float32), 1),
+    'mono8': (np.dtype(np.uint8), 1),
+    '8UC1': (np.dtype(np.uint8), 1),
+    '16SC1': (np.dtype(np.int16), 1),
+    'rgb8': (np.dtype(np.uint8), 3),
+    'bgr8': (np.dtype(np.uint8), 3),
+    'rgba8': (np.dtype(np.uint8), 4),
+    'bgra8': (np.dtype(np.uint8), 4),
+}
+DEPTH_ENCODINGS = ('16UC1', '32FC1')
+_HOST_BIG = sys.byteorder == 'big'
+
+
+class ImageLike(Protocol):
+    """The fields of sensor_msgs/Image."""
+
+    height: int
+    width: int
+    encoding: str
+    is_bigendian: int
+    step: int
+    data: Any
+
+
+def image_to_array(msg: ImageLike, *, allowed: tuple[str, ...] | None = None) -> NDArray[Any]:
+    """
+    View an Image's pixels as a numpy array, without copying when the byte order is native.
+
+    Args:
+        msg: the image message.
+        allowed: encodings the caller accepts (default: every encoding in :data:`ENCODINGS`).
+
+    Returns:
+        (H, W) or (H, W, C) array of the encoding's dtype; a view of ``msg.data`` (read-write where the buffer is).
+
+    Raises:
+        EncodingError: an unsupported encoding, or a step or data length that disagrees with the size.
+    """
+    enc = str(msg.encoding)
+    if enc not in ENCODINGS or (allowed is not None and enc not in allowed):
+        accepted = ', '.join(allowed if allowed is not None else ENCODINGS)
+        msg_text = f'unsupported encoding {enc!r} (accepted: {accepted})'
+        raise EncodingError(msg_text)
+    dtype, channels = ENCODINGS[enc]
+    height, width, step = int(msg.height), int(msg.width), int(msg.step)
+    row_bytes = width * channels * dtype.itemsize
+    if height <= 0 or width <= 0:
+        text = f'image size must be positive, got {width}x{height}'
+        raise EncodingError(text)
+    if step < row_bytes:
+        text = f'step {step} does not fit {width} px of {enc} ({row_bytes} bytes per row)'
+        raise EncodingError(text)
+    buf = np.frombuffer(msg.data, dtype=np.uint8)
+    if buf.size != step * height:
+        text = f'data holds {buf.size} bytes, but step x height = {step} x {height} = {step * height}'
+        raise EncodingError(text)
+    big = bool(msg.is_bigendian)
+    wire = dtype.newbyteorder('>' if big else '<') if dtype.itemsize > 1 else dtype
+    if step % dtype.itemsize:
+        # rows not aligned to the pixel size: one copy of the pixel bytes
+        rows = np.ascontiguousarray(buf.reshape(height, step)[:, :row_bytes]).view(wire)
+    else:
+        rows = buf.view(wire).reshape(height, step // dtype.itemsize)[:, : width * channels]
+    arr = rows.reshape(height, width, channels) if channels > 1 else rows
+    if dtype.itemsize > 1 and big != _HOST_BIG:
+        arr = arr.astype(dtype)  # byte-swapped, native copy
+    return arr
+
+
+def encoding_for(arr: NDArray[Any]) -> str:
+    """The single-channel encoding of an array's dtype: uint16 -> 16UC1, float32 -> 32FC1, uint8 -> mono8."""
+    table = {
+        np.dtype(np.uint16): '16UC1',
+        np.dtype(np.float32): '32FC1',
+        np.dtype(np.uint8): 'mono8',
+        np.dtype(np.int16): '16SC1',
+    }
+    try:
+        return table[arr.dtype.newbyteorder('=')]
+    except KeyError:
+        text = f'no image encoding for dtype {arr.dtype}'
+        raise EncodingError(text) from None
+
+
+def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None:
+    """
+    Write an array into an Image message: size, encoding, step, little/big endian flag and one copy of the data.
+
+    Args:
+        msg: a sensor_msgs/Image (header is left to the caller).
+        arr: (H, W) or (H, W, C) array; made C-contiguous if it is not.
+        encoding: defaults to :func:`encoding_for`.
+    """
+    enc = encoding or encoding_for(arr)
+    if enc not in ENCODINGS:
+        text = f'unsupported encoding {enc!r}'
+        raise EncodingError(text)
+    dtype, channels = ENCODINGS[enc]
+    if (
+        arr.dtype.newbyteorder('=') != dtype
+        or (arr.ndim == 3 and arr.shape[2] != channels)
+        or (arr.ndim == 2 and channels != 1)
+    ):
+        text = f'array of dtype {arr.dtype} and shape {arr.shape} does not match encoding {enc}'
+        raise EncodingError(text)
+    data = np.ascontiguousarray(arr, dtype=dtype)
+    msg.height = int(data.shape[0])
+    msg.width = int(data.shape[1])
+    msg.encoding = enc
+    msg.is_bigendian = int(_HOST_BIG)
+    msg.step = int(data.shape[1] * channels * dtype.itemsize)
+    buf = array.array('B')
+    buf.frombytes(data.data.cast('B'))
+    if hasattr(msg, '_data'):
+        msg._data = buf  # rclpy: skip the setter's second copy (ros2-from-pypi.md section 3)
+    else:
+        msg.data = buf

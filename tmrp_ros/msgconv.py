@@ -23,7 +23,19 @@ from tmrp_ros.core.errors import EncodingError
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-__all__ = ['DEPTH_ENCODINGS', 'ENCODINGS', 'ImageLike', 'encoding_for', 'fill_image', 'image_to_array']
+    from tmrp_ros.core.camera import CameraModel
+
+__all__ = [
+    'DEPTH_ENCODINGS',
+    'ENCODINGS',
+    'ImageLike',
+    'camera_info_key',
+    'encoding_for',
+    'fill_camera_info',
+    'fill_image',
+    'image_to_array',
+    'scale_camera_info',
+]
 
 #: encoding -> (dtype, channels)
 ENCODINGS: dict[str, tuple[np.dtype[Any], int]] = {
@@ -146,3 +158,64 @@ def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None
         msg._data = buf  # rclpy: skip the setter's second copy (ros2-from-pypi.md section 3)
     else:
         msg.data = buf
+
+
+def fill_camera_info(msg: Any, model: CameraModel) -> None:
+    """
+    Write a CameraModel into a CameraInfo message (header left to the caller).
+
+    K and D as the model has them, R = identity, P = [K | 0], no binning, full-frame ROI.
+    """
+    p = np.zeros((3, 4))
+    p[:, :3] = model.K
+    msg.width = int(model.width)
+    msg.height = int(model.height)
+    msg.distortion_model = model.distortion_model
+    msg.d = [float(c) for c in model.D]
+    msg.k = [float(c) for c in model.K.ravel()]
+    msg.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    msg.p = [float(c) for c in p.ravel()]
+    msg.binning_x = 0
+    msg.binning_y = 0
+    msg.roi.x_offset = 0
+    msg.roi.y_offset = 0
+    msg.roi.width = 0
+    msg.roi.height = 0
+    msg.roi.do_rectify = False
+
+
+def scale_camera_info(msg: Any, width: int, height: int) -> None:
+    """Resize a CameraInfo in place to width x height (K and P scaled, pixel-centre convention kept)."""
+    sx = width / int(msg.width)
+    sy = height / int(msg.height)
+    k = np.asarray(msg.k, dtype=np.float64).reshape(3, 3).copy()
+    p = np.asarray(msg.p, dtype=np.float64).reshape(3, 4).copy()
+    for mat in (k, p):
+        mat[0, 0] *= sx
+        mat[0, 1] *= sx
+        mat[0, 2] = (mat[0, 2] + 0.5) * sx - 0.5
+        mat[1, 1] *= sy
+        mat[1, 2] = (mat[1, 2] + 0.5) * sy - 0.5
+    p[0, 3] *= sx
+    p[1, 3] *= sy
+    msg.k = [float(c) for c in k.ravel()]
+    msg.p = [float(c) for c in p.ravel()]
+    msg.width = int(width)
+    msg.height = int(height)
+
+
+def camera_info_key(msg: Any) -> tuple[Any, ...]:
+    """The calibration content of a CameraInfo, for change detection (header excluded)."""
+    roi = msg.roi
+    return (
+        int(msg.width),
+        int(msg.height),
+        str(msg.distortion_model),
+        tuple(float(c) for c in msg.d),
+        tuple(float(c) for c in msg.k),
+        tuple(float(c) for c in msg.p),
+        int(msg.binning_x),
+        int(msg.binning_y),
+        (int(roi.x_offset), int(roi.y_offset), int(roi.width), int(roi.height)),
+        str(msg.header.frame_id),
+    )

@@ -1,0 +1,53 @@
+# tmrp_ros: every parameter of tmrp_register_node (and of tmrp_bag register), with its default.
+# Load with: --ros-args --params-file config/tmrp_ros.yaml
+/**:
+  ros__parameters:
+    # Depth of the input subscriptions and of the exact-time match of channels to depth.
+    queue_size: 5
+    # Stamp outputs with the RGB camera_info stamp instead of the depth stamp.
+    use_rgb_timestamp: false
+    # zbuffer (nearest surface, discontinuity guard), tmrp (the paper), splat. (zbuffer | tmrp | splat)
+    method: 'zbuffer'
+    # TMRP's reference filter (method tmrp only). (min | max | none)
+    filter: 'min'
+    # zbuffer: skip triangles with (z_max - z_min) > ratio * z_min.
+    discontinuity_ratio: 0.05
+    # Source depths at or below this are invalid, metres.
+    depth_min: 0.0
+    # Source depths at or above this are invalid, metres; 0 means no limit.
+    depth_max: 0.0
+    # Extra channels in the depth raster: each NAME subscribes NAME/image and publishes NAME_registered/image. [''] means none.
+    channels: ['']
+    # linear or nearest per entry of channels (labels: nearest); [''] means all linear.
+    channel_interpolation: ['']
+    # rectified: use P (image_rect, like depth_image_proc); raw: use K and D. (rectified | raw)
+    calibration: 'rectified'
+    # same as the input, or 16UC1 (mm) or 32FC1 (m). (same | 16UC1 | 32FC1)
+    output_encoding: 'same'
+    # QoS of the inputs: sensor_data (best effort, matches every publisher), reliable or best_effort. (sensor_data | reliable | best_effort)
+    input_qos: 'sensor_data'
+    # QoS of the outputs (reliable is the system default). (sensor_data | reliable | best_effort)
+    output_qos: 'reliable'
+    # Output width; 0 takes the RGB camera_info width (times target_scale).
+    target_width: 0
+    # Output height; 0 takes the RGB camera_info height (times target_scale).
+    target_height: 0
+    # Scale of the output against the RGB camera_info size (when no width is set).
+    target_scale: 1.0
+    # Refuse outputs larger than this many pixels.
+    max_target_pixels: 50000000
+    # Look the extrinsic up in TF (rgb frame <- depth frame) when tf2_ros can be imported; the extrinsic.* parameters are the fallback.
+    use_tf: false
+    # Seconds between /diagnostics messages.
+    diagnostics_period: 1.0
+    extrinsic:
+      # Translation of the extrinsic, metres.
+      translation: [0.0, 0.0, 0.0]
+      # Rotation of the extrinsic as a quaternion (x, y, z, w).
+      rotation: [0.0, 0.0, 0.0, 1.0]
+      # Instead of rotation: roll, pitch, yaw in radians ([0.0] means unused).
+      rpy: [0.0]
+      # Instead of translation + rotation: 16 doubles, row-major 4x4 ([0.0] means unused).
+      matrix: [0.0]
+      # source_to_target: the extrinsic maps depth-frame points into the RGB frame; target_to_source: the opposite (as in the paper eq. 1). (source_to_target | target_to_source)
+      direction: 'source_to_target'

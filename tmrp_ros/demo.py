@@ -44,7 +44,8 @@ def overlay(rgb: np.ndarray, depth: np.ndarray, alpha: float = 0.6) -> np.ndarra
     bgr = cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR).astype(np.float64)
     out = bgr.copy()
     out[valid] = (1 - alpha) * bgr[valid] + alpha * colour[valid]
-    return out.astype(np.uint8)
+    result: np.ndarray = out.astype(np.uint8)
+    return result
 
 
 def _run_viewer(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:

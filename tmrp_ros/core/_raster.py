@@ -11,8 +11,8 @@ integer coordinates, (H, W) row-major.
 an invalid vertex.
 
 **Mesh.** The 2x2 cell whose top-left source pixel is (i, j) has corners 0 = TL (i, j), 1 = TR (i+1, j),
-2 = BL (i, j+1), 3 = BR (i+1, j+1). Every triangle of a cell is "the cell minus one corner"; a triangle is named
-``4 * (j * (Ws - 1) + i) + dropped_corner`` and keeps its three corners in index order.
+2 = BL (i, j+1), 3 = BR (i+1, j+1). Every triangle of a cell is "the cell minus one corner" and keeps its three
+corners in index order.
 
 **Edge functions.** Each edge is evaluated from its lexicographically smaller end point, so the two triangles
 sharing an edge get exactly opposite values: a pixel on a shared edge is never lost to rounding (no cracks). Both
@@ -206,23 +206,30 @@ def _draw_z(
     ax: float,
     ay: float,
     az: float,
+    ia: int,
     bx: float,
     by: float,
     bz: float,
+    ib: int,
     cx: float,
     cy: float,
     cz: float,
-    tid: int,
+    ic: int,
     y0: int,
     y1: int,
     izbuf: np.ndarray,
-    tri_id: np.ndarray,
-    write_ids: bool,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    coef: np.ndarray,
+    chan_out: np.ndarray,
 ) -> None:
     """
-    Draw one triangle into the inverse-depth buffer: 1/Z is affine in the image (perspective-correct depth).
+    Draw one triangle (vertex flat indices ia, ib, ic) into the inverse-depth buffer and the channel planes.
 
-    Strict test on 1/Z (nearer wins, first writer wins ties), closed edges.
+    1/Z is affine in the image (perspective-correct depth), and so is c/Z for every channel c, so a linear channel
+    costs one multiply-add per written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex
+    with the largest perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed
+    edges.
     """
     width = izbuf.shape[1]
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
@@ -240,8 +247,42 @@ def _draw_z(
     iza = 1.0 / (az * area)
     izb = 1.0 / (bz * area)
     izc = 1.0 / (cz * area)
-    # 1/Z = (wa/za + wb/zb + wc/zc) / area, each w affine: w = s * (dx * (y - oy) - dy * (x - ox))
-    gx = -(s0 * d0y * iza + s1 * d1y * izb + s2 * d2y * izc)
+    # each edge function is affine: w_e(x, y) = e00 + ey * y + ex * x
+    e0c = s0 * (d0y * o0x - d0x * o0y)
+    e1c = s1 * (d1y * o1x - d1x * o1y)
+    e2c = s2 * (d2y * o2x - d2x * o2y)
+    e0y = s0 * d0x
+    e1y = s1 * d1x
+    e2y = s2 * d2x
+    e0x = -s0 * d0y
+    e1x = -s1 * d1y
+    e2x = -s2 * d2y
+    # 1/Z = (wa/za + wb/zb + wc/zc) / area = g00 + gy * y + gx * x
+    g00 = e0c * iza + e1c * izb + e2c * izc
+    gy = e0y * iza + e1y * izb + e2y * izc
+    gx = e0x * iza + e1x * izb + e2x * izc
+    n_ch = vals.shape[0]
+    hs_ws = vals.shape[2]
+    ja = ia // hs_ws
+    jb = ib // hs_ws
+    jc = ic // hs_ws
+    iia = ia - ja * hs_ws
+    iib = ib - jb * hs_ws
+    iic = ic - jc * hs_ws
+    any_nearest = False
+    for c in range(n_ch):
+        va = vals[c, ja, iia]
+        vb = vals[c, jb, iib]
+        vc = vals[c, jc, iic]
+        if nearest[c]:
+            any_nearest = True
+            coef[c, 0] = va
+            coef[c, 1] = vb
+            coef[c, 2] = vc
+        else:
+            coef[c, 0] = e0c * iza * va + e1c * izb * vb + e2c * izc * vc
+            coef[c, 1] = e0y * iza * va + e1y * izb * vb + e2y * izc * vc
+            coef[c, 2] = e0x * iza * va + e1x * izb * vb + e2x * izc * vc
     # Row spans: each edge's crossing with row y is computed from the edge's canonical origin and slope only, so
     # the two triangles sharing an edge get the identical crossing; one takes its floor, the other its ceil, and a
     # pixel exactly on the edge goes to both (closed edges): no cracks whatever the rounding. Horizontal edges bound
@@ -252,9 +293,6 @@ def _draw_z(
     m0 = d0x / d0y if k0 != 0 else 0.0
     m1 = d1x / d1y if k1 != 0 else 0.0
     m2 = d2x / d2y if k2 != 0 else 0.0
-    # 1/Z at (x, y) = g00 + gy * y + gx * x
-    g00 = s0 * (d0y * o0x - d0x * o0y) * iza + s1 * (d1y * o1x - d1x * o1y) * izb + s2 * (d2y * o2x - d2x * o2y) * izc
-    gy = s0 * d0x * iza + s1 * d1x * izb + s2 * d2x * izc
     flo = float(x0)
     fhi = float(x1)
     for y in range(ya, yb + 1):
@@ -265,21 +303,38 @@ def _draw_z(
         if lo > hi:
             continue
         g0 = g00 + gy * fy
-        if write_ids:
-            for x in range(int(lo), int(hi) + 1):
-                iz = np.float32(g0 + gx * x)
-                if iz > izbuf[y, x]:
-                    izbuf[y, x] = iz
-                    tri_id[y, x] = tid
-        else:
+        if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
                 izbuf[y, x] = max(izbuf[y, x], np.float32(g0 + gx * x))
+            continue
+        for x in range(int(lo), int(hi) + 1):
+            iz = np.float32(g0 + gx * x)
+            if iz > izbuf[y, x]:
+                izbuf[y, x] = iz
+                inv = 1.0 / (g0 + gx * x)
+                fx = float(x)
+                pick = 0
+                if any_nearest:
+                    pa = (e0c + e0y * fy + e0x * fx) * iza
+                    pb = (e1c + e1y * fy + e1x * fx) * izb
+                    pc = (e2c + e2y * fy + e2x * fx) * izc
+                    pick = 0 if (pa >= pb and pa >= pc) else (1 if pb >= pc else 2)
+                for c in range(n_ch):
+                    if nearest[c]:
+                        chan_out[c, y, x] = coef[c, pick]
+                    else:
+                        chan_out[c, y, x] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
 
 
 @njit(cache=True, nogil=True)
-def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray) -> None:
-    """Inverse-depth rows to output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN)."""
+def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
+    """
+    Inverse-depth rows to output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN).
+
+    Channel planes get NaN where no surface was drawn.
+    """
     width = izbuf.shape[1]
+    n_ch = chan_out.shape[0]
     for y in range(y0, y1 + 1):
         for x in range(width):
             iz = izbuf[y, x]
@@ -288,6 +343,9 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
                 out[y, x] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
             else:
                 out[y, x] = 1.0 / iz if iz > 0.0 else math.nan
+            if iz <= 0.0:
+                for c in range(n_ch):
+                    chan_out[c, y, x] = math.nan
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -295,35 +353,37 @@ def raster_zbuffer(
     u: np.ndarray,
     v: np.ndarray,
     z: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
     discontinuity_ratio: float,
     band_rows: int,
     n_threads: int,
     izbuf: np.ndarray,
-    tri_id: np.ndarray,
-    write_ids: bool,
+    chan_out: np.ndarray,
     out_mm: bool,
     out: np.ndarray,
 ) -> None:
     """
-    Rasterize the source mesh with a z-buffer: every target pixel takes the nearest surface.
+    Rasterize the source mesh with a z-buffer: every target pixel takes the nearest surface, channels included.
 
     A full cell is split along the diagonal whose end depths differ least (it follows creases and silhouettes); a
     cell with one invalid corner gives one triangle. A triangle whose vertex depths differ by more than
-    ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). Writes izbuf (H, W) float32 1/Z
-    (0 = empty), tri_id (H, W) int32 (-1 = empty; only with write_ids) and out (H, W) uint16 mm or float32 m.
+    ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). vals (C, Hs, Ws) float32 are the
+    channels, nearest (C,) bool their interpolation. Writes izbuf (H, W) float32 1/Z (0 = empty), chan_out
+    (C, H, W) float32 (NaN = empty) and out (H, W) uint16 mm or float32 m.
     """
     hs, ws = u.shape
     height = izbuf.shape[0]
+    n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
+        coef = np.empty((n_ch, 3))
         for y in range(y0, y1 + 1):
             izbuf[y, :] = 0.0
-            if write_ids:
-                tri_id[y, :] = -1
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 or lo[j, blk] > y1:
@@ -371,7 +431,10 @@ def raster_zbuffer(
                     z1 = z[j, i + 1]
                     z2 = z[j + 1, i]
                     z3 = z[j + 1, i + 1]
-                    q4 = 4 * (j * (ws - 1) + i)
+                    f0 = j * ws + i
+                    f1 = f0 + 1
+                    f2 = f0 + ws
+                    f3 = f2 + 1
                     if n_valid == 3:
                         drops = (missing, -1)
                     elif abs(z0 - z3) <= abs(z1 - z2):
@@ -382,92 +445,91 @@ def raster_zbuffer(
                         if drop < 0:
                             continue
                         if drop == 0:
-                            ax, ay, az, bx, by, bz, cx, cy, cz = u1, v1, z1, u2, v2, z2, u3, v3, z3
+                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
+                                u1,
+                                v1,
+                                z1,
+                                f1,
+                                u2,
+                                v2,
+                                z2,
+                                f2,
+                                u3,
+                                v3,
+                                z3,
+                                f3,
+                            )
                         elif drop == 1:
-                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u2, v2, z2, u3, v3, z3
+                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
+                                u0,
+                                v0,
+                                z0,
+                                f0,
+                                u2,
+                                v2,
+                                z2,
+                                f2,
+                                u3,
+                                v3,
+                                z3,
+                                f3,
+                            )
                         elif drop == 2:
-                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u3, v3, z3
+                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
+                                u0,
+                                v0,
+                                z0,
+                                f0,
+                                u1,
+                                v1,
+                                z1,
+                                f1,
+                                u3,
+                                v3,
+                                z3,
+                                f3,
+                            )
                         else:
-                            ax, ay, az, bx, by, bz, cx, cy, cz = u0, v0, z0, u1, v1, z1, u2, v2, z2
+                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
+                                u0,
+                                v0,
+                                z0,
+                                f0,
+                                u1,
+                                v1,
+                                z1,
+                                f1,
+                                u2,
+                                v2,
+                                z2,
+                                f2,
+                            )
                         zmin = min(az, bz, cz)
                         zmax = max(az, bz, cz)
                         if zmax - zmin > discontinuity_ratio * zmin:
                             continue
-                        _draw_z(ax, ay, az, bx, by, bz, cx, cy, cz, q4 + drop, y0, y1, izbuf, tri_id, write_ids)
-        _finish_rows(izbuf, y0, y1, out_mm, out)
-
-
-@njit(cache=True, nogil=True, parallel=True)
-def gather_mesh_channel(
-    tri_id: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    z: np.ndarray,
-    chan: np.ndarray,
-    nearest: bool,
-    round_int: bool,
-    fill: float,
-    out: np.ndarray,
-) -> None:
-    """
-    Interpolate a source channel (Hs, Ws) at every pixel the z-buffer filled, from the winning triangle.
-
-    ``linear``: perspective-correct barycentric interpolation (rounded half up for integer outputs).
-    ``nearest``: the value of the vertex with the largest perspective-correct weight (labels stay labels).
-    """
-    height, width = tri_id.shape
-    ws = u.shape[1]
-    for y in prange(height):
-        fy = float(y)
-        for x in range(width):
-            t = tri_id[y, x]
-            if t < 0:
-                out[y, x] = fill
-                continue
-            q = t >> 2
-            drop = t & 3
-            j = q // (ws - 1)
-            i = q - j * (ws - 1)
-            ca = 1 if drop == 0 else 0
-            cb = 2 if drop <= 1 else 1
-            cc = 3 if drop <= 2 else 2
-            ja = j + (ca >> 1)
-            ia = i + (ca & 1)
-            jb = j + (cb >> 1)
-            ib = i + (cb & 1)
-            jc = j + (cc >> 1)
-            ic = i + (cc & 1)
-            ax = u[ja, ia]
-            ay = v[ja, ia]
-            bx = u[jb, ib]
-            by = v[jb, ib]
-            cx = u[jc, ic]
-            cy = v[jc, ic]
-            o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
-            o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
-            o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
-            wa = s0 * (d0x * (fy - o0y) - d0y * (float(x) - o0x))
-            wb = s1 * (d1x * (fy - o1y) - d1y * (float(x) - o1x))
-            wc = s2 * (d2x * (fy - o2y) - d2y * (float(x) - o2x))
-            pa = wa / z[ja, ia]
-            pb = wb / z[jb, ib]
-            pc = wc / z[jc, ic]
-            psum = pa + pb + pc
-            pa /= psum
-            pb /= psum
-            pc /= psum
-            if nearest:
-                if pa >= pb and pa >= pc:
-                    out[y, x] = chan[ja, ia]
-                elif pb >= pc:
-                    out[y, x] = chan[jb, ib]
-                else:
-                    out[y, x] = chan[jc, ic]
-            else:
-                val = pa * float(chan[ja, ia]) + pb * float(chan[jb, ib]) + pc * float(chan[jc, ic])
-                if round_int:
-                    val = math.floor(val + 0.5)
-                out[y, x] = val
+                        _draw_z(
+                            ax,
+                            ay,
+                            az,
+                            fa,
+                            bx,
+                            by,
+                            bz,
+                            fb,
+                            cx,
+                            cy,
+                            cz,
+                            fc,
+                            y0,
+                            y1,
+                            izbuf,
+                            vals,
+                            nearest,
+                            coef,
+                            chan_out,
+                        )
+        _finish_rows(izbuf, y0, y1, out_mm, out, chan_out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -491,17 +553,22 @@ def raster_splat(
     u: np.ndarray,
     v: np.ndarray,
     z: np.ndarray,
+    vals: np.ndarray,
     band_rows: int,
     n_threads: int,
     izbuf: np.ndarray,
-    vertex_id: np.ndarray,
-    write_ids: bool,
+    chan_out: np.ndarray,
     out_mm: bool,
     out: np.ndarray,
 ) -> None:
-    """One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register)."""
+    """
+    One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register).
+
+    Channels (C, Hs, Ws) float32 are copied from the winning source pixel into chan_out (C, H, W).
+    """
     hs, ws = u.shape
     height, width = izbuf.shape
+    n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
     for b in prange(n_bands):
@@ -510,8 +577,6 @@ def raster_splat(
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         for y in range(y0, y1 + 1):
             izbuf[y, :] = 0.0
-            if write_ids:
-                vertex_id[y, :] = -1
         for j in range(hs):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:
@@ -529,9 +594,9 @@ def raster_splat(
                     iz = np.float32(1.0 / z[j, i])
                     if iz > izbuf[y, x]:
                         izbuf[y, x] = iz
-                        if write_ids:
-                            vertex_id[y, x] = j * ws + i
-        _finish_rows(izbuf, y0, y1, out_mm, out)
+                        for c in range(n_ch):
+                            chan_out[c, y, x] = vals[c, j, i]
+        _finish_rows(izbuf, y0, y1, out_mm, out, chan_out)
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP

@@ -192,7 +192,8 @@ class Registration:
             self._ids = np.empty((ht, wt), np.int32)
         else:
             self._zbuf = np.empty((ht, wt), np.float32)
-            self._ids = np.empty((ht, wt), np.int32)
+            self._ids = np.empty((0, 0), np.int32)
+        self._planes = np.empty((0, ht, wt), np.float32)
         self._tmrp_out: NDArray[np.float64] | None = None
         self._tmrp_scratch: TmrpScratch | None = None
 
@@ -273,17 +274,22 @@ class Registration:
         if self.method == 'tmrp':
             self._register_tmrp(depth_arr.dtype, chans, out_depth, out_chans)
             return RegistrationResult(out_depth, out_chans, n_valid)
+        names = list(chans)
+        vals = self._channel_stack(chans, names)
+        chan_out = self._channel_planes(len(names))
         if self.method == 'zbuffer':
+            nearest = np.array([self.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
             _raster.raster_zbuffer(
                 self._u,
                 self._v,
                 self._z,
+                vals,
+                nearest,
                 self.discontinuity_ratio,
                 self._band_rows,
                 self._threads,
                 self._zbuf,
-                self._ids,
-                bool(chans),
+                chan_out,
                 out_mm,
                 out_depth,
             )
@@ -292,25 +298,30 @@ class Registration:
                 self._u,
                 self._v,
                 self._z,
+                vals,
                 self._band_rows,
                 self._threads,
                 self._zbuf,
-                self._ids,
-                bool(chans),
+                chan_out,
                 out_mm,
                 out_depth,
             )
-        for name, chan in chans.items():
-            out = np.empty((ht, wt), chan.dtype)
-            fill = _fill_for(chan.dtype)
-            if self.method == 'splat':
-                _raster.gather_vertex_channel(self._ids, chan, fill, out)
-            else:
-                nearest = self.interpolation_of(name) == 'nearest'
-                round_int = not np.issubdtype(chan.dtype, np.floating)
-                _raster.gather_mesh_channel(self._ids, self._u, self._v, self._z, chan, nearest, round_int, fill, out)
-            out_chans[name] = out
+        for c, name in enumerate(names):
+            out_chans[name] = _finish_channel(chan_out[c], chans[name].dtype)
         return RegistrationResult(out_depth, out_chans, n_valid)
+
+    def _channel_stack(self, chans: dict[str, NDArray[Any]], names: list[str]) -> NDArray[np.float32]:
+        """(C, Hs, Ws) float32 copy of the channels (the kernels read one dtype)."""
+        vals = np.empty((len(names), self.source.height, self.source.width), np.float32)
+        for c, name in enumerate(names):
+            vals[c] = chans[name]
+        return vals
+
+    def _channel_planes(self, n_ch: int) -> NDArray[np.float32]:
+        """(C, Ht, Wt) float32 scratch for the registered channels, kept between frames."""
+        if self._planes.shape[0] != n_ch:
+            self._planes = np.empty((n_ch, self.target.height, self.target.width), np.float32)
+        return self._planes
 
     def _register_tmrp(
         self,
@@ -337,18 +348,23 @@ class Registration:
         else:
             _raster.finish_plane(self._tmrp_out[0], 1.0, False, 0.0, 0.0, math.nan, out_depth)
         for name, chan in chans.items():
-            out = np.empty((ht, wt), chan.dtype)
-            fill = _fill_for(chan.dtype)
             if name in linear:
-                c = linear.index(name) + 1
-                if np.issubdtype(chan.dtype, np.floating):
-                    _raster.finish_plane(self._tmrp_out[c], 1.0, False, 0.0, 0.0, fill, out)
-                else:
-                    info = np.iinfo(chan.dtype)
-                    _raster.finish_plane(self._tmrp_out[c], 1.0, True, float(info.min), float(info.max), 0.0, out)
+                out_chans[name] = _finish_channel(self._tmrp_out[linear.index(name) + 1], chan.dtype)
             else:
-                _raster.gather_vertex_channel(self._ids, chan, fill, out)
-            out_chans[name] = out
+                out = np.empty((ht, wt), chan.dtype)
+                _raster.gather_vertex_channel(self._ids, chan, _fill_for(chan.dtype), out)
+                out_chans[name] = out
+
+
+def _finish_channel(plane: NDArray[np.floating[Any]], dtype: np.dtype[Any]) -> NDArray[Any]:
+    """A float channel plane (NaN = empty) in the channel's own dtype: integers rounded half up, 0 where empty."""
+    out = np.empty(plane.shape, dtype)
+    if np.issubdtype(dtype, np.floating):
+        _raster.finish_plane(plane, 1.0, False, 0.0, 0.0, math.nan, out)
+    else:
+        info = np.iinfo(dtype)
+        _raster.finish_plane(plane, 1.0, True, float(info.min), float(info.max), 0.0, out)
+    return out
 
 
 def warm_up(methods: tuple[str, ...] = METHODS) -> None:

@@ -36,7 +36,11 @@ setup(
     zip_safe=True,
     entry_points={
         'console_scripts': [
+            'tmrp_register_node = tmrp_ros.node:main',
+            'tmrp_synthetic_publisher = tmrp_ros.synthetic_publisher:main',
+            'tmrp_demo = tmrp_ros.demo:main',
             'tmrp_bench = tmrp_ros.bench:main',
+            'tmrp_e2e_bench = tmrp_ros.e2e_bench:main',
         ],
     },
 )

@@ -246,3 +246,25 @@ def test_namespaced_and_remapped_node(ros_env: dict[str, str], ros_node: Any, tm
     with _pair(ros_env, tmp_path, pub, node):
         assert spin_until(ros_node, lambda: len(outputs) >= 2, STARTUP_S), (tmp_path / 'node.log').read_text()
     assert outputs[0].header.frame_id == 'rgb_optical_frame'
+
+
+def test_no_subscriber_no_processing(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """Without subscribers on the outputs the node registers nothing; a subscriber starts the flow."""
+    from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
+    from sensor_msgs.msg import Image  # noqa: PLC0415
+
+    diag: dict[str, str] = {}
+
+    def on_diag(msg: Any) -> None:  # noqa: ANN401
+        for st in msg.status:
+            if 'tmrp_register_node' in st.name:
+                diag.clear()
+                diag.update({kv.key: kv.value for kv in st.values})
+
+    ros_node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    with _pair(ros_env, tmp_path, [*SMALL, '-p', 'rate:=5.0'], [*NODE, '-p', 'diagnostics_period:=0.5']):
+        assert spin_until(ros_node, lambda: int(diag.get('frames_in', 0)) >= 5, STARTUP_S), diag
+        assert diag['frames_out'] == '0'
+        outputs: list[Any] = []
+        ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
+        assert spin_until(ros_node, lambda: len(outputs) >= 2, 30.0)

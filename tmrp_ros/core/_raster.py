@@ -303,14 +303,18 @@ def _draw_z(
         if lo > hi:
             continue
         g0 = g00 + gy * fy
+        # unsigned indices: no negative-index wrap-around test, so the span loop vectorizes
+        uy = np.uint64(y)
         if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
-                izbuf[y, x] = max(izbuf[y, x], np.float32(g0 + gx * x))
+                ux = np.uint64(x)
+                izbuf[uy, ux] = max(izbuf[uy, ux], np.float32(g0 + gx * x))
             continue
         for x in range(int(lo), int(hi) + 1):
+            ux = np.uint64(x)
             iz = np.float32(g0 + gx * x)
-            if iz > izbuf[y, x]:
-                izbuf[y, x] = iz
+            if iz > izbuf[uy, ux]:
+                izbuf[uy, ux] = iz
                 inv = 1.0 / (g0 + gx * x)
                 fx = float(x)
                 pick = 0
@@ -321,9 +325,9 @@ def _draw_z(
                     pick = 0 if (pa >= pb and pa >= pc) else (1 if pb >= pc else 2)
                 for c in range(n_ch):
                     if nearest[c]:
-                        chan_out[c, y, x] = coef[c, pick]
+                        chan_out[c, uy, ux] = coef[c, pick]
                     else:
-                        chan_out[c, y, x] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
+                        chan_out[c, uy, ux] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
 
 
 @njit(cache=True, nogil=True)
@@ -336,16 +340,18 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]
     for y in range(y0, y1 + 1):
+        uy = np.uint64(y)
         for x in range(width):
-            iz = izbuf[y, x]
+            ux = np.uint64(x)
+            iz = izbuf[uy, ux]
             if out_mm:
                 mm = math.floor(1000.0 / iz + 0.5) if iz > 0.0 else 0.0
-                out[y, x] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
+                out[uy, ux] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
             else:
-                out[y, x] = 1.0 / iz if iz > 0.0 else math.nan
-            if iz <= 0.0:
+                out[uy, ux] = 1.0 / iz if iz > 0.0 else math.nan
+            if n_ch and iz <= 0.0:
                 for c in range(n_ch):
-                    chan_out[c, y, x] = math.nan
+                    chan_out[c, uy, ux] = math.nan
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -250,12 +250,12 @@ def test_namespaced_and_remapped_node(ros_env: dict[str, str], ros_node: Any, tm
 
 def test_no_subscriber_no_processing(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
     """Without subscribers on the outputs the node registers nothing; a subscriber starts the flow."""
-    from diagnostic_msgs.msg import DiagnosticArray  # noqa: PLC0415
-    from sensor_msgs.msg import Image  # noqa: PLC0415
+    from diagnostic_msgs.msg import DiagnosticArray
+    from sensor_msgs.msg import Image
 
     diag: dict[str, str] = {}
 
-    def on_diag(msg: Any) -> None:  # noqa: ANN401
+    def on_diag(msg: Any) -> None:
         for st in msg.status:
             if 'tmrp_register_node' in st.name:
                 diag.clear()

@@ -24,6 +24,7 @@ setup(
     ],
     # No ros-* wheels here: users of an apt ROS install have rclpy and the messages already.
     install_requires=['setuptools', 'numpy>=1.24', 'numba>=0.59', 'opencv-python-headless>=4.8', 'pyyaml'],
+    # rosbags is pure Python and small: the bag tool (tmrp_bag) works in any install
     extras_require={
         'ros': [
             'ros-kilted-rclpy[fastrtps]',
@@ -40,6 +41,7 @@ setup(
             'tmrp_synthetic_publisher = tmrp_ros.synthetic_publisher:main',
             'tmrp_demo = tmrp_ros.demo:main',
             'tmrp_bench = tmrp_ros.bench:main',
+            'tmrp_bag = tmrp_ros.bag:main',
             'tmrp_e2e_bench = tmrp_ros.e2e_bench:main',
         ],
     },

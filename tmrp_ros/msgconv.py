@@ -30,6 +30,7 @@ __all__ = [
     'ENCODINGS',
     'ImageLike',
     'camera_info_key',
+    'convert_depth',
     'encoding_for',
     'fill_camera_info',
     'fill_image',
@@ -219,3 +220,20 @@ def camera_info_key(msg: Any) -> tuple[Any, ...]:
         (int(roi.x_offset), int(roi.y_offset), int(roi.width), int(roi.height)),
         str(msg.header.frame_id),
     )
+
+
+def convert_depth(depth: NDArray[Any], encoding: str) -> NDArray[Any]:
+    """
+    Depth in the requested output encoding.
+
+    ``same`` returns the array; ``16UC1`` turns float metres into millimetres (rounded, 0 where invalid or beyond
+    65.535 m); ``32FC1`` turns millimetres into float metres (NaN where 0).
+    """
+    if encoding == '16UC1' and depth.dtype == np.float32:
+        mm = np.where(np.isfinite(depth), np.floor(depth * 1000.0 + 0.5), 0.0)
+        out: NDArray[Any] = np.where((mm >= 1) & (mm <= 65535), mm, 0).astype(np.uint16)
+        return out
+    if encoding == '32FC1' and depth.dtype == np.uint16:
+        out = np.where(depth > 0, depth.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+        return out
+    return depth

@@ -23,7 +23,6 @@ import threading
 import time
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
@@ -384,13 +383,7 @@ class RegisterNode(Node):
                 msg = f'channel {name!r} must be single-channel, got encoding {frame.channels[name].encoding}'
                 raise EncodingError(msg)
         result = reg.register(depth, channels)
-        out_depth = result.depth
-        enc = settings.values['output_encoding']
-        if enc == '16UC1' and out_depth.dtype == np.float32:
-            mm = np.where(np.isfinite(out_depth), np.floor(out_depth * 1000.0 + 0.5), 0.0)
-            out_depth = np.where((mm >= 1) & (mm <= 65535), mm, 0).astype(np.uint16)
-        elif enc == '32FC1' and out_depth.dtype == np.uint16:
-            out_depth = np.where(out_depth > 0, out_depth.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+        out_depth = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
         header = depth_msg.header
         if settings.values['use_rgb_timestamp']:
             header.stamp = rgb_info.header.stamp

@@ -1,0 +1,136 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""tmrp_bag: offline registration of ROS 2 (sqlite3, mcap) and ROS 1 bags equals the core, frame by frame."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+import pytest
+
+from tmrp_ros import msgconv
+from tmrp_ros.bag import BagError, info, main, register_bag
+from tmrp_ros.bag_fixtures import write_synthetic_bag
+from tmrp_ros.core import Registration, synthetic
+from tmrp_ros.launching import config_path
+from tmrp_ros.params import load_yaml, validate
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+pytest.importorskip('rosbags')
+
+VALUES = load_yaml(config_path('synthetic.yaml')) | {'channels': ['ir']}
+
+
+def _read(path: Path) -> dict[str, dict[int, object]]:
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, dict[int, object]] = {}
+    with AnyReader([path]) as reader:
+        for conn, _, raw in reader.messages():
+            msg = reader.deserialize(raw, conn.msgtype)
+            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)  # type: ignore[attr-defined]
+            out.setdefault(conn.topic, {})[stamp] = msg
+    return out
+
+
+def _bag_path(tmp_path: Path, storage: str) -> Path:
+    return tmp_path / ('in.bag' if storage == 'ros1' else f'in_{storage}')
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap', 'ros1'])
+def test_offline_registration_equals_the_core(tmp_path: Path, storage: str) -> None:
+    """Every depth frame is registered exactly as Registration does it, stamped and framed as the node does."""
+    src = _bag_path(tmp_path, storage)
+    frames = write_synthetic_bag(src, storage=storage, frames=4)
+    out = tmp_path / 'out'
+    summary = register_bag(src, out, values=VALUES, storage='mcap' if storage == 'sqlite3' else 'sqlite3')
+    assert (summary.frames_in, summary.frames_out, sum(summary.dropped.values())) == (4, 4, 0)
+    got = _read(out)
+    source, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
+    settings = validate(VALUES)
+    reg = Registration(source, target, settings.extrinsic, **settings.registration_options)
+    stamps = sorted(got['/cam/depth_registered/image_rect'])
+    assert stamps == [1_000_000_000 + k * 100_000_000 for k in range(4)]
+    for k, stamp in enumerate(stamps):
+        want = reg.register(frames[k].depth_mm, {'ir': frames[k].ir})
+        depth_msg = got['/cam/depth_registered/image_rect'][stamp]
+        assert depth_msg.header.frame_id == 'rgb_optical_frame'  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(msgconv.image_to_array(depth_msg), want.depth)  # type: ignore[arg-type]
+        ir_msg = got['/cam/ir_registered/image'][stamp]
+        np.testing.assert_array_equal(msgconv.image_to_array(ir_msg), want.channels['ir'])  # type: ignore[arg-type]
+        info_msg = got['/cam/depth_registered/camera_info'][stamp]
+        assert (info_msg.width, info_msg.height) == (320, 180)  # type: ignore[attr-defined]
+
+
+def test_info_finds_the_depth_pair(tmp_path: Path) -> None:
+    """info lists topics with counts and the depth + camera_info pair."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=2)
+    text = info(src)
+    assert '/cam/depth/image_rect' in text
+    assert 'depth /cam/depth/image_rect + /cam/depth/camera_info' in text
+    assert '/cam/rgb/camera_info' in text
+
+
+def test_existing_output_is_refused_and_copy_inputs(tmp_path: Path) -> None:
+    """An existing output needs --overwrite; --copy-inputs writes the inputs too; a time range cuts frames."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=5)
+    out = tmp_path / 'out'
+    register_bag(src, out, values=VALUES)
+    with pytest.raises(BagError, match='--overwrite'):
+        register_bag(src, out, values=VALUES)
+    summary = register_bag(src, out, values=VALUES, overwrite=True, copy_inputs=True, start_s=0.15, end_s=0.35)
+    got = _read(out)
+    assert summary.frames_out == 2
+    assert '/cam/depth/image_rect' in got
+    assert len(got['/cam/depth_registered/image_rect']) == 2
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_truncated_bag_gives_a_clear_error_and_no_output(tmp_path: Path, storage: str) -> None:
+    """A bag cut in half fails with one line naming the problem, and leaves no output behind."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, storage=storage, frames=6, source_size=(160, 144), target_size=(320, 180))
+    data = next(p for p in src.iterdir() if p.suffix in ('.db3', '.mcap'))
+    blob = data.read_bytes()
+    data.write_bytes(blob[: len(blob) // 2])
+    out = tmp_path / 'out'
+    assert (
+        main(['register', str(src), str(out), '--params-file', str(config_path('synthetic.yaml')), '--no-progress'])
+        == 1
+    )
+    assert not out.exists()
+    assert not list(tmp_path.glob('.out.partial-*'))
+
+
+def test_missing_calibration_is_reported(tmp_path: Path) -> None:
+    """Without a target camera_info or --rgb-calib the tool says what is missing."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=2)
+    with pytest.raises(BagError, match=r'no camera_info|rgb'):
+        register_bag(src, tmp_path / 'out', values=VALUES, topics={'rgb_info': '/nope/camera_info'})
+
+
+def test_calibration_files_replace_camera_infos(tmp_path: Path) -> None:
+    """camera_calibration YAML files given on the command line are used instead of the bag's camera_infos."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=2)
+    source, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
+    small = target.scaled(160, 90)
+    (tmp_path / 'd.yaml').write_text(source.to_yaml('depth'))
+    (tmp_path / 'r.yaml').write_text(small.to_yaml('rgb'))
+    register_bag(
+        src,
+        tmp_path / 'out',
+        values=VALUES,
+        depth_calib=tmp_path / 'd.yaml',
+        rgb_calib=tmp_path / 'r.yaml',
+        topics={'rgb_info': '/nope/camera_info'},
+    )
+    got = _read(tmp_path / 'out')
+    first = next(iter(got['/cam/depth_registered/image_rect'].values()))
+    assert (first.width, first.height) == (160, 90)  # type: ignore[attr-defined]

@@ -1,0 +1,666 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+tmrp_bag: offline registration of recorded data, and replay for installs without ``ros2 bag``.
+
+- ``tmrp_bag info IN``: topics, types, counts, duration, and which topics look like depth + camera_info pairs.
+- ``tmrp_bag register IN OUT``: reads a ROS 2 bag (sqlite3 ``.db3`` or ``.mcap``) or a ROS 1 ``.bag`` with rosbags,
+  registers every depth frame (and the configured channels) with the bag's camera_infos (or camera_calibration
+  YAML files), and writes a ROS 2 bag with the registered topics and camera_info, stamped as the node stamps them.
+  Same parameters as the node, from the same YAML file (``--params-file``, ``-p name:=value``).
+- ``tmrp_bag play IN``: publishes a bag into the live graph at the recorded rate, with ``/clock``, preserving each
+  topic's recorded QoS where the bag stores it (needs rclpy).
+
+Nothing is lost silently: every depth frame is registered or counted with its reason; a message that cannot be
+decoded is reported with its topic and time and skipped. Writing goes to a temporary folder beside OUT that is
+renamed into place at the end, so an interrupted run leaves no half-written bag under the output name.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import contextlib
+import dataclasses
+import os
+import shutil
+import sys
+import time
+import types
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import yaml
+
+from tmrp_ros import msgconv
+from tmrp_ros.core import CameraModel, Registration, TmrpError
+from tmrp_ros.params import ParameterError, load_yaml, validate
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator, Sequence
+
+__all__ = ['BagError', 'main', 'register_bag']
+
+IMAGE = 'sensor_msgs/msg/Image'
+INFO = 'sensor_msgs/msg/CameraInfo'
+
+
+class BagError(TmrpError):
+    """A bag cannot be read or written as asked."""
+
+
+def _stamp_ns(msg: Any) -> int:
+    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+
+
+def _info_view(msg: Any) -> Any:
+    """A CameraInfo with ROS 2 field names (ROS 1 spells D, K, R, P in capitals)."""
+    if hasattr(msg, 'k'):
+        return msg
+    return types.SimpleNamespace(
+        header=msg.header,
+        width=msg.width,
+        height=msg.height,
+        distortion_model=msg.distortion_model,
+        d=msg.D,
+        k=msg.K,
+        r=msg.R,
+        p=msg.P,
+        binning_x=msg.binning_x,
+        binning_y=msg.binning_y,
+        roi=msg.roi,
+    )
+
+
+def _namespace_of(topic: str, suffix: str) -> str:
+    return topic[: -len(suffix)] if topic.endswith(suffix) else topic.rsplit('/', 2)[0] + '/'
+
+
+@contextlib.contextmanager
+def _open_reader(path: Path) -> Iterator[Any]:
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    if not path.exists():
+        msg = f'{path}: no such bag'
+        raise BagError(msg)
+    try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED))
+        reader.open()
+    except Exception as err:
+        msg = f'{path}: cannot open the bag: {err}'
+        raise BagError(msg) from None
+    try:
+        yield reader
+    finally:
+        reader.close()
+
+
+# ---------------------------------------------------------------------------------------------------------- info
+def info(path: Path) -> str:
+    """Human-readable summary of a bag."""
+    with _open_reader(path) as reader:
+        lines = [f'bag: {path}', f'duration: {(reader.duration or 0) / 1e9:.3f} s, messages: {reader.message_count}']
+        conns = sorted(reader.connections, key=lambda c: c.topic)
+        width = max((len(c.topic) for c in conns), default=10)
+        for c in conns:
+            lines.append(f'  {c.topic:<{width}}  {c.msgtype:<32} {c.msgcount:>7}')
+        topics = {c.topic: c.msgtype for c in conns}
+        pairs = []
+        for topic, msgtype in topics.items():
+            if msgtype == IMAGE and 'depth' in topic and 'registered' not in topic:
+                ns = topic.rsplit('/', 1)[0]
+                info_topic = f'{ns}/camera_info'
+                if topics.get(info_topic) == INFO:
+                    pairs.append(f'  depth {topic} + {info_topic}')
+        rgb_infos = [t for t, m in topics.items() if m == INFO and ('rgb' in t or 'color' in t)]
+        lines.append('depth + camera_info pairs:' if pairs else 'no depth + camera_info pair found')
+        lines += pairs
+        if rgb_infos:
+            lines.append('target camera_infos: ' + ', '.join(rgb_infos))
+        return '\n'.join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------------- register
+@dataclasses.dataclass
+class Summary:
+    """What a register run did."""
+
+    frames_in: int = 0
+    frames_out: int = 0
+    dropped: collections.Counter[str] = dataclasses.field(default_factory=collections.Counter)
+    undecodable: list[str] = dataclasses.field(default_factory=list)
+    seconds: float = 0.0
+
+    def text(self) -> str:
+        """One paragraph for the terminal."""
+        parts = [
+            f'frames in {self.frames_in}, out {self.frames_out}, in {self.seconds:.1f} s '
+            f'({self.frames_out / max(self.seconds, 1e-9):.1f} frames/s)'
+        ]
+        if self.dropped:
+            parts.append('dropped: ' + ', '.join(f'{k} {v}' for k, v in sorted(self.dropped.items())))
+        for item in self.undecodable[:10]:
+            parts.append(f'undecodable: {item}')
+        if len(self.undecodable) > 10:
+            parts.append(f'... and {len(self.undecodable) - 10} more undecodable messages')
+        return '\n'.join(parts)
+
+
+@dataclasses.dataclass(frozen=True)
+class Topics:
+    """Input topics of a register run (absolute names)."""
+
+    depth: str
+    depth_info: str | None
+    rgb_info: str | None
+    channels: dict[str, str]
+
+
+def _pick_topics(reader: Any, args_topics: dict[str, str | None], channels: Sequence[str]) -> Topics:
+    topics = {c.topic: c.msgtype for c in reader.connections}
+    depth = args_topics.get('depth')
+    if depth is None:
+        cands = [
+            t
+            for t, m in topics.items()
+            if m == IMAGE and t.endswith(('depth/image_rect', 'depth/image_raw', 'depth/image'))
+        ]
+        if len(cands) != 1:
+            msg = f'cannot tell the depth topic ({cands or "none found"}); give --depth-topic'
+            raise BagError(msg)
+        depth = cands[0]
+    if topics.get(depth) != IMAGE:
+        msg = f'depth topic {depth} is not a sensor_msgs/msg/Image topic of this bag'
+        raise BagError(msg)
+    ns = depth.rsplit('/', 2)[0]
+    depth_info = args_topics.get('depth_info') or f'{depth.rsplit("/", 1)[0]}/camera_info'
+    rgb_info = args_topics.get('rgb_info')
+    if rgb_info is None:
+        for cand in (f'{ns}/rgb/camera_info', f'{ns}/color/camera_info', f'{ns}/rgb/image_rect_color/camera_info'):
+            if topics.get(cand) == INFO:
+                rgb_info = cand
+                break
+    chans = {name: f'{ns}/{name}/image' for name in channels}
+    chans.update({k: v for k, v in (args_topics.get('channel_topics') or {}).items() if k in chans})  # type: ignore[union-attr]
+    for name, topic in chans.items():
+        if topics.get(topic) != IMAGE:
+            msg = f'channel {name!r}: topic {topic} is not an Image topic of this bag'
+            raise BagError(msg)
+    return Topics(
+        depth=depth,
+        depth_info=depth_info if topics.get(depth_info) == INFO else None,
+        rgb_info=rgb_info if rgb_info and topics.get(rgb_info) == INFO else None,
+        channels=chans,
+    )
+
+
+class _Progress:
+    def __init__(self, start_ns: int, end_ns: int, enabled: bool) -> None:
+        self.start, self.end, self.enabled = start_ns, end_ns, enabled
+        self.t0 = time.monotonic()
+        self.last = 0.0
+
+    def update(self, stamp_ns: int, frames: int, final: bool = False) -> None:
+        now = time.monotonic()
+        if not self.enabled or (not final and now - self.last < 0.5):
+            return
+        self.last = now
+        span = max(1, self.end - self.start)
+        frac = min(1.0, max(0.0, (stamp_ns - self.start) / span))
+        el = now - self.t0
+        eta = el * (1 - frac) / frac if frac > 0 else float('nan')
+        bar = '#' * int(30 * frac)
+        print(
+            f'\r[{bar:<30}] {100 * frac:5.1f}% {frames} frames {frames / max(el, 1e-9):5.1f}/s ETA {eta:5.1f} s',
+            end='\n' if final else '',
+            file=sys.stderr,
+            flush=True,
+        )
+
+
+def register_bag(
+    src: Path,
+    dst: Path,
+    *,
+    values: dict[str, Any],
+    topics: dict[str, Any] | None = None,
+    depth_calib: Path | None = None,
+    rgb_calib: Path | None = None,
+    storage: str = 'sqlite3',
+    copy_inputs: bool = False,
+    start_s: float | None = None,
+    end_s: float | None = None,
+    overwrite: bool = False,
+    progress: bool = False,
+) -> Summary:
+    """
+    Register a bag's depth frames (and channels) into the target camera; write the result as a ROS 2 bag.
+
+    Args:
+        src: the input bag (ROS 2 folder or file, or ROS 1 .bag).
+        dst: the output ROS 2 bag folder; refused if it exists unless overwrite.
+        values: node parameter values (missing ones take the defaults).
+        topics: ``depth``, ``depth_info``, ``rgb_info`` (absolute names; guessed when absent) and
+            ``channel_topics`` (name -> topic).
+        depth_calib: camera_calibration YAML for the depth camera instead of the bag's camera_info.
+        rgb_calib: the same for the target camera.
+        storage: ``sqlite3`` or ``mcap``.
+        copy_inputs: also write every input message, unchanged.
+        start_s: skip messages before bag start + this many seconds.
+        end_s: stop at bag start + this many seconds.
+        overwrite: replace an existing output.
+        progress: print a progress bar on stderr.
+
+    Raises:
+        BagError: unreadable input, unknown topics, an existing output, a truncated or corrupted bag.
+        ParameterError: bad parameter values.
+    """
+    from rosbags.interfaces import ConnectionExtRosbag2
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    settings = validate(values)
+    if dst.exists() and not overwrite:
+        msg = f'{dst} exists; pass --overwrite to replace it'
+        raise BagError(msg)
+    if storage not in ('sqlite3', 'mcap'):
+        msg = f"storage must be 'sqlite3' or 'mcap', got {storage!r}"
+        raise BagError(msg)
+    ts = get_typestore(Stores.ROS2_KILTED)
+    calibration = settings.values['calibration']
+    fixed_source = CameraModel.from_yaml(depth_calib, calibration) if depth_calib else None
+    fixed_target = CameraModel.from_yaml(rgb_calib, calibration) if rgb_calib else None
+    tmp = dst.with_name(f'.{dst.name}.partial-{os.getpid()}')
+    if tmp.exists():
+        shutil.rmtree(tmp)
+    summary = Summary()
+    t_start = time.monotonic()
+    try:
+        with _open_reader(src) as reader:
+            picked = _pick_topics(reader, topics or {}, settings.channels)
+            if fixed_source is None and picked.depth_info is None:
+                msg = f'no camera_info for {picked.depth} in the bag; give --depth-calib'
+                raise BagError(msg)
+            if fixed_target is None and picked.rgb_info is None:
+                msg = 'no target (rgb) camera_info in the bag; give --rgb-info-topic or --rgb-calib'
+                raise BagError(msg)
+            ns = picked.depth.rsplit('/', 2)[0]
+            plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+            with Writer(tmp, version=9, storage_plugin=plugin) as writer:
+                out_depth = writer.add_connection(f'{ns}/depth_registered/image_rect', IMAGE, typestore=ts)
+                out_info = writer.add_connection(f'{ns}/depth_registered/camera_info', INFO, typestore=ts)
+                out_chan = {
+                    name: writer.add_connection(f'{ns}/{name}_registered/image', IMAGE, typestore=ts)
+                    for name in picked.channels
+                }
+                copies: dict[int, Any] = {}
+                if copy_inputs:
+                    for c in reader.connections:
+                        qos = c.ext.offered_qos_profiles if isinstance(c.ext, ConnectionExtRosbag2) else ()
+                        copies[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=ts, offered_qos_profiles=qos)
+                _run(
+                    reader,
+                    writer,
+                    ts,
+                    settings,
+                    picked,
+                    fixed_source,
+                    fixed_target,
+                    out_depth,
+                    out_info,
+                    out_chan,
+                    copies,
+                    start_s,
+                    end_s,
+                    summary,
+                    progress,
+                )
+        summary.seconds = time.monotonic() - t_start
+        if dst.exists():
+            shutil.rmtree(dst) if dst.is_dir() else dst.unlink()
+        tmp.rename(dst)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return summary
+
+
+def _run(
+    reader: Any,
+    writer: Any,
+    ts: Any,
+    settings: Any,
+    picked: Topics,
+    fixed_source: CameraModel | None,
+    fixed_target: CameraModel | None,
+    out_depth: Any,
+    out_info: Any,
+    out_chan: dict[str, Any],
+    copies: dict[int, Any],
+    start_s: float | None,
+    end_s: float | None,
+    summary: Summary,
+    progress: bool,
+) -> None:
+    want = {picked.depth, *picked.channels.values()}
+    if picked.depth_info:
+        want.add(picked.depth_info)
+    if picked.rgb_info:
+        want.add(picked.rgb_info)
+    conns = [c for c in reader.connections if c.topic in want or c.id in copies]
+    t0 = reader.start_time
+    lo = t0 + int((start_s or 0) * 1e9) if start_s is not None else None
+    hi = t0 + int(end_s * 1e9) if end_s is not None else None
+    bar = _Progress(lo or t0, hi or reader.end_time, progress)
+    topic_of_channel = {v: k for k, v in picked.channels.items()}
+    infos: dict[str, Any] = {}
+    pending: collections.OrderedDict[int, dict[str, Any]] = collections.OrderedDict()
+    reg: Registration | None = None
+    reg_key: tuple[Any, ...] | None = None
+    target_info: Any = None
+    image_cls = ts.types[IMAGE]
+    info_cls = ts.types[INFO]
+    try:
+        messages = reader.messages(connections=conns, start=lo, stop=hi)
+        for conn, timestamp, raw in messages:
+            if conn.id in copies:
+                writer.write(copies[conn.id], timestamp, raw)
+            if conn.topic not in want:
+                continue
+            try:
+                msg = reader.deserialize(raw, conn.msgtype)
+            except Exception as err:
+                summary.undecodable.append(f'{conn.topic} at {timestamp / 1e9:.6f} s: {err}')
+                if conn.topic == picked.depth:
+                    summary.frames_in += 1
+                    summary.dropped['undecodable'] += 1
+                continue
+            if conn.topic in (picked.depth_info, picked.rgb_info):
+                infos[conn.topic] = _info_view(msg)
+                continue
+            stamp = _stamp_ns(msg)
+            entry = pending.setdefault(stamp, {})
+            if conn.topic == picked.depth:
+                summary.frames_in += 1
+                entry['__depth__'] = (msg, timestamp)
+            else:
+                entry[topic_of_channel[conn.topic]] = msg
+            if '__depth__' not in entry or len(entry) < 1 + len(picked.channels):
+                while len(pending) > 4 * max(1, settings.values['queue_size']):
+                    _, old = pending.popitem(last=False)
+                    if '__depth__' in old:
+                        summary.dropped['incomplete'] += 1
+                continue
+            del pending[stamp]
+            depth_msg, log_time = entry.pop('__depth__')
+            try:
+                source = fixed_source
+                if source is None:
+                    if picked.depth_info not in infos:
+                        summary.dropped['no_camera_info'] += 1
+                        continue
+                    source = CameraModel.from_camera_info(infos[picked.depth_info], settings.values['calibration'])
+                rgb_msg = infos.get(picked.rgb_info) if picked.rgb_info else None
+                if fixed_target is not None:
+                    rgb = fixed_target
+                elif rgb_msg is not None:
+                    rgb = CameraModel.from_camera_info(rgb_msg, settings.values['calibration'])
+                else:
+                    summary.dropped['no_camera_info'] += 1
+                    continue
+                target = settings.target_model(rgb)
+                key = (source, target)
+                if reg is None or reg_key != key:
+                    reg = Registration(source, target, settings.extrinsic, **settings.registration_options)
+                    reg_key = key
+                    target_info = _target_info(info_cls, rgb_msg, target, settings)
+                depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
+                chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
+                result = reg.register(depth, chans)
+            except TmrpError as err:
+                summary.dropped[type(err).__name__] += 1
+                continue
+            header = depth_msg.header
+            src_stamp = rgb_msg.header.stamp if (settings.values['use_rgb_timestamp'] and rgb_msg) else header.stamp
+            frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
+            stamp_msg = ts.types['builtin_interfaces/msg/Time'](sec=int(src_stamp.sec), nanosec=int(src_stamp.nanosec))
+            hdr = ts.types['std_msgs/msg/Header'](stamp=stamp_msg, frame_id=frame_id)
+            out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
+            writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
+            writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(target_info, header=hdr), INFO))
+            for name, arr in result.channels.items():
+                enc = entry[name].encoding
+                img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
+                writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
+            summary.frames_out += 1
+            bar.update(timestamp, summary.frames_out)
+    except (OSError, ValueError, KeyError, IndexError, EOFError) as err:
+        msg = f'the bag is truncated or corrupted: {type(err).__name__}: {err}'
+        raise BagError(msg) from None
+    except Exception as err:
+        if type(err).__module__.startswith('rosbags') or 'Error' in type(err).__name__:
+            msg = f'the bag is truncated or corrupted: {type(err).__name__}: {err}'
+            raise BagError(msg) from None
+        raise
+    for rest in pending.values():
+        if '__depth__' in rest:
+            summary.dropped['incomplete'] += 1
+    bar.update(hi or reader.end_time, summary.frames_out, final=True)
+
+
+def _image(image_cls: Any, header: Any, arr: np.ndarray, encoding: str | None) -> Any:
+    holder = types.SimpleNamespace()
+    msgconv.fill_image(holder, arr, encoding)
+    return image_cls(
+        header=header,
+        height=holder.height,
+        width=holder.width,
+        encoding=holder.encoding,
+        is_bigendian=holder.is_bigendian,
+        step=holder.step,
+        data=np.frombuffer(holder.data, np.uint8),
+    )
+
+
+def _target_info(info_cls: Any, rgb_msg: Any, target: CameraModel, settings: Any) -> Any:
+    """The published camera_info: the RGB one (resized if the output is), or one made from a calibration file."""
+    holder = types.SimpleNamespace(roi=types.SimpleNamespace())
+    if rgb_msg is not None:
+        for f in ('width', 'height', 'distortion_model', 'd', 'k', 'r', 'p', 'binning_x', 'binning_y'):
+            setattr(holder, f, getattr(rgb_msg, f))
+        holder.roi = rgb_msg.roi
+        if settings.values['calibration'] == 'rectified':
+            holder.d = []
+            holder.distortion_model = 'plumb_bob'
+        if (int(holder.width), int(holder.height)) != (target.width, target.height):
+            msgconv.scale_camera_info(holder, target.width, target.height)
+        frame_id = rgb_msg.header.frame_id
+    else:
+        msgconv.fill_camera_info(holder, target)
+        frame_id = 'rgb_optical_frame'
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    roi = holder.roi
+    roi_msg = ts.types['sensor_msgs/msg/RegionOfInterest'](
+        x_offset=int(roi.x_offset),
+        y_offset=int(roi.y_offset),
+        height=int(roi.height),
+        width=int(roi.width),
+        do_rectify=bool(roi.do_rectify),
+    )
+    hdr = ts.types['std_msgs/msg/Header'](
+        stamp=ts.types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id=frame_id
+    )
+    return info_cls(
+        header=hdr,
+        height=int(holder.height),
+        width=int(holder.width),
+        distortion_model=str(holder.distortion_model),
+        d=np.asarray(holder.d, np.float64),
+        k=np.asarray(holder.k, np.float64),
+        r=np.asarray(holder.r, np.float64),
+        p=np.asarray(holder.p, np.float64),
+        binning_x=int(holder.binning_x),
+        binning_y=int(holder.binning_y),
+        roi=roi_msg,
+    )
+
+
+# ---------------------------------------------------------------------------------------------------------- play
+def play(path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 0.0, clock: bool = True) -> int:
+    """Publish a bag at its recorded pace (scaled by rate) with /clock; returns the number of messages sent."""
+    import importlib
+
+    import rclpy
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from rosbags.interfaces import ConnectionExtRosbag2
+    from rosbags.typesys import Stores, get_typestore
+    from rosgraph_msgs.msg import Clock
+
+    if rate <= 0:
+        msg = f'--rate must be > 0, got {rate}'
+        raise BagError(msg)
+    ts2 = get_typestore(Stores.ROS2_KILTED)
+    rclpy.init()
+    node = rclpy.create_node('tmrp_bag_player')
+    sent = 0
+    try:
+        with _open_reader(path) as reader:
+            pubs = {}
+            ros1 = {}
+            for c in reader.connections:
+                pkg, _, name = c.msgtype.split('/')
+                cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+                qos = QoSProfile(depth=10)
+                if isinstance(c.ext, ConnectionExtRosbag2) and c.ext.offered_qos_profiles:
+                    rec = c.ext.offered_qos_profiles[0]
+                    # rosbags and rclpy number these policies alike: 1 reliable / transient local, 2 best effort /
+                    # volatile; anything else (system default, unknown) falls back to reliable / volatile
+                    rel, dur = rec.reliability.value, rec.durability.value
+                    qos.reliability = ReliabilityPolicy(rel) if rel in (1, 2) else ReliabilityPolicy.RELIABLE
+                    qos.durability = DurabilityPolicy(dur) if dur in (1, 2) else DurabilityPolicy.VOLATILE
+                    qos.depth = max(1, int(rec.depth) or 10)
+                elif c.topic == '/tf_static':
+                    qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
+                pubs[c.id] = node.create_publisher(cls, c.topic, qos)
+                ros1[c.id] = not isinstance(c.ext, ConnectionExtRosbag2)
+            clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
+            t0 = reader.start_time + int(start_s * 1e9)
+            time.sleep(0.5)  # let subscribers match
+            while True:
+                wall0 = time.monotonic()
+                last_clock = 0.0
+                for conn, stamp, raw in reader.messages(start=t0):
+                    due = wall0 + (stamp - t0) / 1e9 / rate
+                    while True:
+                        now = time.monotonic()
+                        if clock_pub is not None and now - last_clock >= 0.02:
+                            sim = t0 + int((now - wall0) * rate * 1e9)
+                            c_msg = Clock()
+                            c_msg.clock.sec, c_msg.clock.nanosec = divmod(min(sim, stamp), 1_000_000_000)
+                            clock_pub.publish(c_msg)
+                            last_clock = now
+                        if now >= due:
+                            break
+                        time.sleep(min(0.02, due - now))
+                    if clock_pub is not None:
+                        c_msg = Clock()
+                        c_msg.clock.sec, c_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
+                        clock_pub.publish(c_msg)
+                    data = ts2.ros1_to_cdr(raw, conn.msgtype) if ros1[conn.id] else raw
+                    pubs[conn.id].publish(bytes(data))
+                    sent += 1
+                if not loop:
+                    break
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return sent
+
+
+# ---------------------------------------------------------------------------------------------------------- CLI
+def _param_values(params_file: str | None, overrides: Sequence[str]) -> dict[str, Any]:
+    values: dict[str, Any] = load_yaml(params_file) if params_file else {}
+    for item in overrides:
+        if ':=' not in item:
+            msg = f'-p takes name:=value, got {item!r}'
+            raise ParameterError(msg)
+        name, text = item.split(':=', 1)
+        values[name] = yaml.safe_load(text)
+    return values
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``tmrp_bag``."""
+    parser = argparse.ArgumentParser(
+        prog='tmrp_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    sub = parser.add_subparsers(dest='command', required=True)
+    p_info = sub.add_parser('info', help='summarise a bag')
+    p_info.add_argument('bag', type=Path)
+    p_reg = sub.add_parser('register', help='register a bag offline into a new ROS 2 bag')
+    p_reg.add_argument('input', type=Path)
+    p_reg.add_argument('output', type=Path)
+    p_reg.add_argument('--params-file', help='node parameter YAML (as for tmrp_register_node)')
+    p_reg.add_argument('-p', dest='overrides', action='append', default=[], metavar='NAME:=VALUE')
+    p_reg.add_argument('--depth-topic')
+    p_reg.add_argument('--depth-info-topic')
+    p_reg.add_argument('--rgb-info-topic')
+    p_reg.add_argument('--channel-topic', action='append', default=[], metavar='NAME=TOPIC')
+    p_reg.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
+    p_reg.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
+    p_reg.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
+    p_reg.add_argument('--copy-inputs', action='store_true', help='also copy every input message')
+    p_reg.add_argument('--start', type=float, help='seconds after the bag start')
+    p_reg.add_argument('--end', type=float, help='seconds after the bag start')
+    p_reg.add_argument('--overwrite', action='store_true')
+    p_reg.add_argument('--no-progress', action='store_true')
+    p_play = sub.add_parser('play', help='publish a bag into the live graph with /clock')
+    p_play.add_argument('bag', type=Path)
+    p_play.add_argument('--rate', type=float, default=1.0)
+    p_play.add_argument('--loop', action='store_true')
+    p_play.add_argument('--start', type=float, default=0.0)
+    p_play.add_argument('--no-clock', action='store_true')
+    args = parser.parse_args(argv)
+    try:
+        if args.command == 'info':
+            print(info(args.bag))
+        elif args.command == 'register':
+            chan_topics = dict(item.split('=', 1) for item in args.channel_topic)
+            summary = register_bag(
+                args.input,
+                args.output,
+                values=_param_values(args.params_file, args.overrides),
+                topics={
+                    'depth': args.depth_topic,
+                    'depth_info': args.depth_info_topic,
+                    'rgb_info': args.rgb_info_topic,
+                    'channel_topics': chan_topics,
+                },
+                depth_calib=args.depth_calib,
+                rgb_calib=args.rgb_calib,
+                storage=args.storage,
+                copy_inputs=args.copy_inputs,
+                start_s=args.start,
+                end_s=args.end,
+                overwrite=args.overwrite,
+                progress=not args.no_progress,
+            )
+            print(summary.text())
+        else:
+            n = play(args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock)
+            print(f'published {n} messages')
+    except (TmrpError, OSError) as err:
+        print(f'tmrp_bag: {err}', file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print('tmrp_bag: interrupted; no output written', file=sys.stderr)
+        return 130
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,134 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""Write bags of the synthetic scene (ROS 2 sqlite3 / mcap, ROS 1), for the tests and the bag benchmark."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from tmrp_ros import msgconv
+from tmrp_ros.core import synthetic
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+    from tmrp_ros.core import CameraModel
+
+__all__ = ['write_synthetic_bag']
+
+NS = '/cam'
+
+
+def _header(ts: Any, stamp_ns: int, frame_id: str, ros1: bool) -> Any:
+    time_cls = ts.types['builtin_interfaces/msg/Time']
+    stamp = time_cls(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+    if ros1:
+        return ts.types['std_msgs/msg/Header'](seq=0, stamp=stamp, frame_id=frame_id)
+    return ts.types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id)
+
+
+def _image(ts: Any, header: Any, arr: np.ndarray, encoding: str) -> Any:
+    import types
+
+    h = types.SimpleNamespace()
+    msgconv.fill_image(h, arr, encoding)
+    return ts.types['sensor_msgs/msg/Image'](
+        header=header,
+        height=h.height,
+        width=h.width,
+        encoding=h.encoding,
+        is_bigendian=h.is_bigendian,
+        step=h.step,
+        data=np.frombuffer(h.data, np.uint8).copy(),
+    )
+
+
+def _info(ts: Any, header: Any, model: CameraModel, ros1: bool) -> Any:
+    import types
+
+    h = types.SimpleNamespace(roi=types.SimpleNamespace())
+    msgconv.fill_camera_info(h, model)
+    roi = ts.types['sensor_msgs/msg/RegionOfInterest'](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
+    arrays = {
+        'd': np.asarray(h.d, np.float64),
+        'k': np.asarray(h.k, np.float64),
+        'r': np.asarray(h.r, np.float64),
+        'p': np.asarray(h.p, np.float64),
+    }
+    if ros1:
+        arrays = {k.upper(): v for k, v in arrays.items()}
+    return ts.types['sensor_msgs/msg/CameraInfo'](
+        header=header,
+        height=h.height,
+        width=h.width,
+        distortion_model=h.distortion_model,
+        binning_x=0,
+        binning_y=0,
+        roi=roi,
+        **arrays,
+    )
+
+
+def write_synthetic_bag(
+    path: Path,
+    *,
+    storage: str = 'sqlite3',
+    frames: int = 5,
+    source_size: tuple[int, int] = (80, 72),
+    target_size: tuple[int, int] = (320, 180),
+    with_ir: bool = True,
+) -> list[synthetic.SyntheticFrame]:
+    """
+    Write ``frames`` synthetic frames under /cam (depth/image_rect 16UC1, depth/camera_info, rgb/camera_info, ir/image).
+
+    storage: ``sqlite3`` or ``mcap`` (ROS 2 bag folder at path) or ``ros1`` (a .bag file at path). Stamps are
+    1 s + k * 0.1 s, message log times equal to the stamps. Returns the frames written.
+    """
+    from rosbags.typesys import Stores, get_typestore
+
+    source, target, _ = synthetic.camera_pair(source_size, target_size, distorted=False)
+    rendered = [synthetic.render_frame(source, t=0.1 * k) for k in range(frames)]
+    ros1 = storage == 'ros1'
+    ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_KILTED)
+    topics = {
+        'depth': f'{NS}/depth/image_rect',
+        'dinfo': f'{NS}/depth/camera_info',
+        'rinfo': f'{NS}/rgb/camera_info',
+        'ir': f'{NS}/ir/image',
+    }
+    types_ = {
+        'depth': 'sensor_msgs/msg/Image',
+        'dinfo': 'sensor_msgs/msg/CameraInfo',
+        'rinfo': 'sensor_msgs/msg/CameraInfo',
+        'ir': 'sensor_msgs/msg/Image',
+    }
+    if not with_ir:
+        del topics['ir']
+    if ros1:
+        from rosbags.rosbag1 import Writer as Writer1
+
+        writer: Any = Writer1(path)
+        serialize = ts.serialize_ros1
+    else:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
+        writer = Writer(path, version=9, storage_plugin=plugin)
+        serialize = ts.serialize_cdr
+    with writer:
+        conns = {k: writer.add_connection(t, types_[k], typestore=ts) for k, t in topics.items()}
+        for k, frame in enumerate(rendered):
+            stamp = 1_000_000_000 + k * 100_000_000
+            dh = _header(ts, stamp, 'depth_optical_frame', ros1)
+            rh = _header(ts, stamp, 'rgb_optical_frame', ros1)
+            msgs = {
+                'dinfo': _info(ts, dh, source, ros1),
+                'rinfo': _info(ts, rh, target, ros1),
+                'ir': _image(ts, dh, frame.ir, 'mono16'),
+                'depth': _image(ts, dh, frame.depth_mm, '16UC1'),
+            }
+            for key in topics:
+                writer.write(conns[key], stamp, serialize(msgs[key], types_[key]))
+    return rendered

@@ -288,20 +288,27 @@ def register_bag(
                 raise BagError(msg)
             ns = picked.depth.rsplit('/', 2)[0]
             plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-            with Writer(tmp, version=9, storage_plugin=plugin) as writer:
-                out_depth = writer.add_connection(f'{ns}/depth_registered/image_rect', IMAGE, typestore=ts)
-                out_info = writer.add_connection(f'{ns}/depth_registered/camera_info', INFO, typestore=ts)
-                out_chan = {
-                    name: writer.add_connection(f'{ns}/{name}_registered/image', IMAGE, typestore=ts)
-                    for name in picked.channels
-                }
+            sink = _Sink()
+            try:
+                writer = sink.call(lambda: Writer(tmp, version=9, storage_plugin=plugin))
+                sink.call(writer.open)
+
+                def add(topic: str, msgtype: str, qos: Any = ()) -> Any:
+                    return sink.call(
+                        lambda: writer.add_connection(topic, msgtype, typestore=ts, offered_qos_profiles=qos)
+                    )
+
+                out_depth = add(f'{ns}/depth_registered/image_rect', IMAGE)
+                out_info = add(f'{ns}/depth_registered/camera_info', INFO)
+                out_chan = {name: add(f'{ns}/{name}_registered/image', IMAGE) for name in picked.channels}
                 copies: dict[int, Any] = {}
                 if copy_inputs:
                     for c in reader.connections:
                         qos = c.ext.offered_qos_profiles if isinstance(c.ext, ConnectionExtRosbag2) else ()
-                        copies[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=ts, offered_qos_profiles=qos)
+                        copies[c.id] = add(c.topic, c.msgtype, qos)
                 _run(
                     reader,
+                    sink,
                     writer,
                     ts,
                     settings,
@@ -317,6 +324,9 @@ def register_bag(
                     summary,
                     progress,
                 )
+                sink.call(writer.close)
+            finally:
+                sink.close()
         summary.seconds = time.monotonic() - t_start
         if dst.exists():
             shutil.rmtree(dst) if dst.is_dir() else dst.unlink()
@@ -327,8 +337,78 @@ def register_bag(
     return summary
 
 
+class _Sink:
+    """
+    Serializes and writes on a thread of its own.
+
+    Registration (numba, both cores, GIL released) then overlaps with CDR encoding and storage writes. Jobs run in
+    submission order; the first failure is raised by close() (or by the next submit).
+    """
+
+    def __init__(self) -> None:
+        import queue
+        import threading
+
+        self._jobs: queue.Queue[Any] = queue.Queue(maxsize=3)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._loop, name='tmrp_bag_writer', daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            if self._error is None or getattr(job, 'sync', False):
+                try:
+                    job()
+                except BaseException as err:
+                    self._error = err
+
+    def call(self, fn: Any) -> Any:
+        """Run fn on the writer thread and return its result (SQLite objects live on the thread that made them)."""
+        import threading
+
+        done = threading.Event()
+        box: dict[str, Any] = {}
+
+        def job() -> None:
+            try:
+                box['value'] = fn()
+            except BaseException as err:
+                box['error'] = err
+            finally:
+                done.set()
+
+        job.sync = True  # type: ignore[attr-defined]
+        self._jobs.put(job)
+        done.wait()
+        if 'error' in box:
+            raise box['error']
+        return box['value']
+
+    def submit(self, job: Any) -> None:
+        """Queue a job (blocks while three are waiting)."""
+        if self._error is not None:
+            self._raise()
+        self._jobs.put(job)
+
+    def _raise(self) -> None:
+        err = self._error
+        msg = f'writing the output failed: {type(err).__name__}: {err}'
+        raise BagError(msg) from err
+
+    def close(self) -> None:
+        """Finish every queued job; raise the first failure."""
+        self._jobs.put(None)
+        self._thread.join()
+        if self._error is not None:
+            self._raise()
+
+
 def _run(
     reader: Any,
+    sink: _Sink,
     writer: Any,
     ts: Any,
     settings: Any,
@@ -366,7 +446,7 @@ def _run(
         messages = reader.messages(connections=conns, start=lo, stop=hi)
         for conn, timestamp, raw in messages:
             if conn.id in copies:
-                writer.write(copies[conn.id], timestamp, raw)
+                sink.submit(lambda c=copies[conn.id], t=timestamp, r=raw: writer.write(c, t, r))
             if conn.topic not in want:
                 continue
             try:
@@ -427,15 +507,28 @@ def _run(
             frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
             stamp_msg = ts.types['builtin_interfaces/msg/Time'](sec=int(src_stamp.sec), nanosec=int(src_stamp.nanosec))
             hdr = ts.types['std_msgs/msg/Header'](stamp=stamp_msg, frame_id=frame_id)
-            out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
-            writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
-            writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(target_info, header=hdr), INFO))
-            for name, arr in result.channels.items():
-                enc = entry[name].encoding
-                img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
-                writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
+            encodings = {name: m.encoding for name, m in entry.items()}
+
+            def write_frame(
+                hdr: Any = hdr,
+                result: Any = result,
+                log_time: int = log_time,
+                info: Any = target_info,
+                encodings: dict[str, str] = encodings,
+            ) -> None:
+                out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
+                writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
+                writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
+                for name, arr in result.channels.items():
+                    enc = encodings[name]
+                    img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
+                    writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
+
+            sink.submit(write_frame)
             summary.frames_out += 1
             bar.update(timestamp, summary.frames_out)
+    except BagError:
+        raise
     except (OSError, ValueError, KeyError, IndexError, EOFError) as err:
         msg = f'the bag is truncated or corrupted: {type(err).__name__}: {err}'
         raise BagError(msg) from None
@@ -451,17 +544,9 @@ def _run(
 
 
 def _image(image_cls: Any, header: Any, arr: np.ndarray, encoding: str | None) -> Any:
-    holder = types.SimpleNamespace()
-    msgconv.fill_image(holder, arr, encoding)
-    return image_cls(
-        header=header,
-        height=holder.height,
-        width=holder.width,
-        encoding=holder.encoding,
-        is_bigendian=holder.is_bigendian,
-        step=holder.step,
-        data=np.frombuffer(holder.data, np.uint8),
-    )
+    """A rosbags Image over the array's own bytes (serialize_cdr makes the one copy)."""
+    fields, data = msgconv.image_layout(arr, encoding)
+    return image_cls(header=header, data=data.reshape(-1).view(np.uint8), **fields)
 
 
 def _target_info(info_cls: Any, rgb_msg: Any, target: CameraModel, settings: Any) -> Any:

@@ -34,6 +34,7 @@ __all__ = [
     'encoding_for',
     'fill_camera_info',
     'fill_image',
+    'image_layout',
     'image_to_array',
     'scale_camera_info',
 ]
@@ -126,14 +127,12 @@ def encoding_for(arr: NDArray[Any]) -> str:
         raise EncodingError(text) from None
 
 
-def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None:
+def image_layout(arr: NDArray[Any], encoding: str | None = None) -> tuple[dict[str, Any], NDArray[Any]]:
     """
-    Write an array into an Image message: size, encoding, step, little/big endian flag and one copy of the data.
+    The Image fields (height, width, encoding, is_bigendian, step) of an array, and the array C-contiguous.
 
-    Args:
-        msg: a sensor_msgs/Image (header is left to the caller).
-        arr: (H, W) or (H, W, C) array; made C-contiguous if it is not.
-        encoding: defaults to :func:`encoding_for`.
+    Raises:
+        EncodingError: the dtype or shape does not match the encoding.
     """
     enc = encoding or encoding_for(arr)
     if enc not in ENCODINGS:
@@ -148,11 +147,28 @@ def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None
         text = f'array of dtype {arr.dtype} and shape {arr.shape} does not match encoding {enc}'
         raise EncodingError(text)
     data = np.ascontiguousarray(arr, dtype=dtype)
-    msg.height = int(data.shape[0])
-    msg.width = int(data.shape[1])
-    msg.encoding = enc
-    msg.is_bigendian = int(_HOST_BIG)
-    msg.step = int(data.shape[1] * channels * dtype.itemsize)
+    fields = {
+        'height': int(data.shape[0]),
+        'width': int(data.shape[1]),
+        'encoding': enc,
+        'is_bigendian': int(_HOST_BIG),
+        'step': int(data.shape[1] * channels * dtype.itemsize),
+    }
+    return fields, data
+
+
+def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None:
+    """
+    Write an array into an Image message: size, encoding, step, endianness flag and one copy of the data.
+
+    Args:
+        msg: a sensor_msgs/Image (header is left to the caller).
+        arr: (H, W) or (H, W, C) array; made C-contiguous if it is not.
+        encoding: defaults to :func:`encoding_for`.
+    """
+    fields, data = image_layout(arr, encoding)
+    for key, value in fields.items():
+        setattr(msg, key, value)
     buf = array.array('B')
     buf.frombytes(data.data.cast('B'))
     if hasattr(msg, '_data'):

@@ -634,7 +634,11 @@ def play(path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 
                 ros1[c.id] = not isinstance(c.ext, ConnectionExtRosbag2)
             clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
             t0 = reader.start_time + int(start_s * 1e9)
-            time.sleep(0.5)  # let subscribers match
+            # let subscribers match: until one publisher is matched (and a moment for the others), at most 3 s
+            deadline = time.monotonic() + 3.0
+            while time.monotonic() < deadline and not any(p.get_subscription_count() for p in pubs.values()):
+                time.sleep(0.05)
+            time.sleep(0.5)
             while True:
                 wall0 = time.monotonic()
                 last_clock = 0.0

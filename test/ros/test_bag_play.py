@@ -1,0 +1,81 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""tmrp_bag play into the live node with use_sim_time: its output equals the offline tool's, stamps included."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import pytest
+
+from test.ros.conftest import spin_until
+from tmrp_ros import msgconv
+from tmrp_ros.bag import register_bag
+from tmrp_ros.bag_fixtures import write_synthetic_bag
+from tmrp_ros.launching import config_path, ros_process
+from tmrp_ros.params import load_yaml
+
+if TYPE_CHECKING:
+    from pathlib import Path
+
+pytestmark = [pytest.mark.ros, pytest.mark.slow]
+pytest.importorskip('rosbags')
+
+
+def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """Replay with /clock -> node (use_sim_time) -> recorded here == tmrp_bag register, frame by frame."""
+    from rosbags.highlevel import AnyReader
+    from sensor_msgs.msg import Image
+
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=6)
+    values = load_yaml(config_path('synthetic.yaml')) | {'channels': ['ir']}
+    register_bag(src, tmp_path / 'offline', values=values)
+    offline: dict[tuple[str, int], np.ndarray] = {}
+    with AnyReader([tmp_path / 'offline']) as reader:
+        for conn, _, raw in reader.messages():
+            if conn.msgtype == 'sensor_msgs/msg/Image':
+                msg: Any = reader.deserialize(raw, conn.msgtype)
+                stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+                offline[conn.topic, stamp] = msgconv.image_to_array(msg).copy()
+
+    live: dict[tuple[str, int], np.ndarray] = {}
+
+    def keep(topic: str, msg: Any) -> None:
+        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        live[topic, stamp] = msgconv.image_to_array(msg).copy()
+
+    for topic in ('/cam/depth_registered/image_rect', '/cam/ir_registered/image'):
+        ros_node.create_subscription(Image, topic, lambda m, t=topic: keep(t, m), 10)
+    node_args = [
+        '--params-file',
+        str(config_path('synthetic.yaml')),
+        '-p',
+        "channels:=['ir']",
+        '-p',
+        'use_sim_time:=true',
+        '-r',
+        '__ns:=/cam',
+        '-p',
+        'diagnostics_period:=0.2',
+    ]
+    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+        # ready once its subscriptions exist (they are made after the kernels are warm)
+        assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, 120.0)
+        player = subprocess.Popen(
+            [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src)],
+            env=ros_env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+        )
+        try:
+            assert spin_until(ros_node, lambda: len(live) >= len(offline), 60.0), (len(live), len(offline))
+        finally:
+            out, _ = player.communicate(timeout=60)
+    assert player.returncode == 0, out.decode()
+    assert set(live) == set(offline)
+    for key, want in offline.items():
+        np.testing.assert_array_equal(live[key], want)

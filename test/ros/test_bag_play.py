@@ -26,7 +26,12 @@ pytest.importorskip('rosbags')
 
 
 def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
-    """Replay with /clock -> node (use_sim_time) -> recorded here == tmrp_bag register, frame by frame."""
+    """
+    Replay with /clock -> node (use_sim_time) -> recorded here == tmrp_bag register, frame by frame.
+
+    At a quarter of the recorded rate: the live node drops a frame that is superseded before it is processed
+    (latest wins), and a cold CI machine is slow on the first frame.
+    """
     from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import Image
 
@@ -66,7 +71,7 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         # ready once its subscriptions exist (they are made after the kernels are warm)
         assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, 120.0)
         player = subprocess.Popen(
-            [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src)],
+            [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--rate', '0.25'],
             env=ros_env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

@@ -47,9 +47,9 @@ __all__ = [
     'warm_up',
 ]
 
-Method = Literal['zbuffer', 'tmrp', 'splat']
+Method = Literal['zbuffer', 'tmrp', 'splat', 'k4a']
 Interpolation = Literal['linear', 'nearest']
-METHODS: tuple[str, ...] = ('zbuffer', 'tmrp', 'splat')
+METHODS: tuple[str, ...] = ('zbuffer', 'tmrp', 'splat', 'k4a')
 INTERPOLATIONS: tuple[str, ...] = ('linear', 'nearest')
 
 #: Default of the z-buffer's depth-discontinuity guard: a triangle is not drawn when
@@ -105,6 +105,8 @@ class Registration:
             perspective-correct interpolation and a depth-discontinuity guard. ``tmrp``: the paper's method (the
             reference's semantics, V = target Z, the filter compares Z; channels blended with the same
             contributions). ``splat``: one point per source pixel with a z-buffer, as depth_image_proc's register.
+            ``k4a``: the Azure Kinect SDK's CPU depth -> colour algorithm (float32, its quad rules; uint8/uint16
+            channels as its custom images), see :mod:`tmrp_ros.core.k4a`.
         filter: TMRP's reference filter, ``min`` (default), ``max`` or ``none``; used by ``tmrp`` only.
         discontinuity_ratio: ``zbuffer`` skips triangles with (z_max - z_min) > ratio * z_min; inf disables it.
         depth_min_m: source depths at or below this are invalid (metres).
@@ -112,6 +114,8 @@ class Registration:
         channel_interpolation: ``linear`` or ``nearest`` for every channel, or a mapping name -> mode (channels not
             named are linear). ``splat`` always copies the nearest value.
         max_target_pixels: refuse larger targets (default 50 MPx).
+        sdk_calibration: for ``k4a``: (source K4aIntrinsics, target K4aIntrinsics, float32 rotation, float32
+            translation in mm) as the SDK holds them; derived from the cameras and the transform when absent.
 
     Raises:
         CalibrationError: bad camera models or transform types, or a source lens with no valid pixel.
@@ -131,6 +135,7 @@ class Registration:
         depth_max_m: float = math.inf,
         channel_interpolation: Interpolation | Mapping[str, Interpolation] = 'linear',
         max_target_pixels: int = DEFAULT_MAX_TARGET_PIXELS,
+        sdk_calibration: tuple[Any, Any, Any, Any] | None = None,
     ) -> None:
         """Validate the calibration and options and allocate every per-calibration buffer."""
         if not isinstance(source, CameraModel) or not isinstance(target, CameraModel):
@@ -195,6 +200,8 @@ class Registration:
             self._ids = np.empty((0, 0), np.int32)
         self._planes = np.empty((0, ht, wt), np.float32)
         self._tmrp_out: NDArray[np.float64] | None = None
+        if method == 'k4a':
+            self._setup_k4a(sdk_calibration)
         self._tmrp_scratch: TmrpScratch | None = None
 
     # ---------------------------------------------------------------- per frame
@@ -249,6 +256,8 @@ class Registration:
             InputError: wrong type, dtype or shape of depth or a channel.
         """
         depth_arr, chans = self._check_frame(depth, channels)
+        if self.method == 'k4a':
+            return self._register_k4a(depth_arr, chans)
         ht, wt = self.target.height, self.target.width
         scale = 0.001 if depth_arr.dtype == np.uint16 else 1.0
         intr, model, coeffs, max_r2 = self._lens
@@ -309,6 +318,76 @@ class Registration:
         for c, name in enumerate(names):
             out_chans[name] = _finish_channel(chan_out[c], chans[name].dtype)
         return RegistrationResult(out_depth, out_chans, n_valid)
+
+    def _setup_k4a(self, sdk: tuple[Any, Any, Any, Any] | None) -> None:
+        """SDK-congruent state: float32 intrinsics, the depth xy table, the extrinsic in mm."""
+        from tmrp_ros.core import k4a
+
+        if sdk is None:
+            src_i = k4a.K4aIntrinsics.from_camera_model(self.source)
+            dst_i = k4a.K4aIntrinsics.from_camera_model(self.target)
+            rot = self.T_target_source.rotation.astype(np.float32)
+            trans = (self.T_target_source.translation * 1000.0).astype(np.float32)
+        else:
+            src_i, dst_i, rot, trans = sdk
+        self._k4a_intr = dst_i.array()
+        self._k4a_xy = k4a.xy_table(src_i)
+        self._k4a_rot = np.ascontiguousarray(rot, dtype=np.float32)
+        self._k4a_trans = np.ascontiguousarray(trans, dtype=np.float32)
+        hs, ws = self.source.height, self.source.width
+        self._k4a_u = np.empty((hs, ws), np.float32)
+        self._k4a_v = np.empty((hs, ws), np.float32)
+        self._k4a_z = np.empty((hs, ws), np.float32)
+        self._k4a_valid = np.empty((hs, ws), np.bool_)
+
+    def _register_k4a(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+        """The Azure Kinect SDK's CPU depth -> colour algorithm; channels as its 8/16-bit custom images."""
+        from tmrp_ros.core import _k4a_kernels
+
+        if depth.dtype == np.float32:
+            mm = np.where(np.isfinite(depth) & (depth > 0), np.floor(depth * 1000.0 + 0.5), 0.0)
+            depth_mm = np.where(mm <= 65535, mm, 0).astype(np.uint16)
+        else:
+            depth_mm = depth
+        names = list(chans)
+        for name in names:
+            if chans[name].dtype not in (np.dtype(np.uint8), np.dtype(np.uint16)):
+                msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
+                raise InputError(msg)
+        _k4a_kernels.k4a_vertices(
+            depth_mm,
+            self._k4a_xy,
+            self._k4a_rot,
+            self._k4a_trans,
+            self._k4a_intr,
+            self._k4a_u,
+            self._k4a_v,
+            self._k4a_z,
+            self._k4a_valid,
+        )
+        vals = self._channel_stack(chans, names)
+        modes = np.array([0 if self.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
+        planes = self._channel_planes(len(names))
+        out = np.empty((self.target.height, self.target.width), np.uint16)
+        _k4a_kernels.k4a_raster(
+            self._k4a_u,
+            self._k4a_v,
+            self._k4a_z,
+            self._k4a_valid,
+            vals,
+            modes,
+            self._band_rows,
+            self._threads,
+            out,
+            planes,
+            np.zeros(len(names), np.float32),
+        )
+        out_chans = {name: planes[c].astype(chans[name].dtype) for c, name in enumerate(names)}
+        n_valid = int(self._k4a_valid.sum())
+        if depth.dtype == np.float32:
+            metres = np.where(out > 0, out.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+            return RegistrationResult(metres, out_chans, n_valid)
+        return RegistrationResult(out, out_chans, n_valid)
 
     def _channel_stack(self, chans: dict[str, NDArray[Any]], names: list[str]) -> NDArray[np.float32]:
         """(C, Hs, Ws) float32 copy of the channels (the kernels read one dtype)."""

@@ -99,7 +99,7 @@ def test_bad_blobs_are_refused() -> None:
         K4aCalibration.from_json(json.dumps(_blob()), 'NFOV', '720P')
     blob = _blob()
     short = copy.deepcopy(blob)
-    short['CalibrationInformation']['Cameras'][0]['Intrinsics']['ModelParameters'] = [0.5] * 10  # type: ignore[index]
+    short['CalibrationInformation']['Cameras'][0]['Intrinsics']['ModelParameters'] = [0.5] * 10
     with pytest.raises(CalibrationError, match='14 model parameters'):
         K4aCalibration.from_json(json.dumps(short), 'NFOV_UNBINNED', '720P')
     with pytest.raises(CalibrationError, match='not an Azure Kinect'):

@@ -11,6 +11,6 @@ fi
 stamp="$VENV/.tmrp_installed"
 if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q -e '.[ros,bag,test]'
+  "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,test]'
   touch "$stamp"
 fi

@@ -272,9 +272,12 @@ def register_bag(
     calibration = settings.values['calibration']
     fixed_source = CameraModel.from_yaml(depth_calib, calibration) if depth_calib else None
     fixed_target = CameraModel.from_yaml(rgb_calib, calibration) if rgb_calib else None
-    tmp = dst.with_name(f'.{dst.name}.partial-{os.getpid()}')
-    if tmp.exists():
-        shutil.rmtree(tmp)
+    # the bag is written under a hidden staging folder beside dst and renamed into place at the end
+    staging = dst.with_name(f'.{dst.name}.partial-{os.getpid()}')
+    if staging.exists():
+        shutil.rmtree(staging)
+    staging.mkdir(parents=True)
+    tmp = staging / dst.name
     summary = Summary()
     t_start = time.monotonic()
     try:
@@ -331,8 +334,9 @@ def register_bag(
         if dst.exists():
             shutil.rmtree(dst) if dst.is_dir() else dst.unlink()
         tmp.rename(dst)
+        staging.rmdir()
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(staging, ignore_errors=True)
         raise
     return summary
 

@@ -17,6 +17,7 @@ from tmrp_ros.core import CalibrationError, Registration, RigidTransform
 from tmrp_ros.core.k4a import K4aCalibration, K4aIntrinsics
 
 REAL = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
+needs_real = pytest.mark.skipif(not REAL.exists(), reason='the Azure Kinect calibration is not beside the checkout')
 DEPTH_PARAMS = [0.513, 0.517, 0.4928, 0.4929, 0.548, -0.021, -0.0027, 0.890, 0.086, -0.0139, 0.0, 0.0, -7.2e-5, 2.1e-5]
 COLOR_PARAMS = [0.4998, 0.5066, 0.4780, 0.6374, 0.33, -2.49, 1.45, 0.209, -2.30, 1.375, 0.0, 0.0, -1.3e-4, -1.6e-4]
 
@@ -49,6 +50,7 @@ def _blob(color_size: tuple[int, int] = (4096, 3072), color_radius: float = 0.0)
     }
 
 
+@needs_real
 def test_real_unit_720p_matches_the_sdk_worked_example() -> None:
     """The retail unit's 720P intrinsics are the SDK's: cx 639.304, cy 365.853, fx 611.795, fy 611.927."""
     cal = K4aCalibration.from_json(REAL.read_text(), 'NFOV_UNBINNED', '720P')
@@ -106,6 +108,7 @@ def test_bad_blobs_are_refused() -> None:
         K4aCalibration.from_json('{}', 'NFOV_UNBINNED', '720P')
 
 
+@needs_real
 @pytest.mark.parametrize('camera', ['depth', 'color'])
 def test_2d_3d_2d_round_trips_within_a_thousandth_of_a_pixel(camera: str) -> None:
     """
@@ -130,6 +133,7 @@ def test_2d_3d_2d_round_trips_within_a_thousandth_of_a_pixel(camera: str) -> Non
     np.testing.assert_array_equal(same, uv)
 
 
+@needs_real
 def test_projection_is_opencv_rational_plus_the_radius_cutoff() -> None:
     """Brown-Conrady with codx = cody = 0 equals OpenCV's rational model inside the metric radius."""
     cal = K4aCalibration.from_json(REAL.read_text(), 'NFOV_UNBINNED', '720P')
@@ -145,6 +149,7 @@ def test_projection_is_opencv_rational_plus_the_radius_cutoff() -> None:
     np.testing.assert_array_equal(far, [[0.0, 0.0]])
 
 
+@needs_real
 def test_depth_to_color_matches_the_rigid_transform() -> None:
     """3d -> 3d uses the colour camera's Rt (mm); the RigidTransform is the same in metres."""
     cal = K4aCalibration.from_json(REAL.read_text(), 'NFOV_UNBINNED', '720P')
@@ -219,6 +224,7 @@ def test_k4a_channels_nearest_and_linear() -> None:
         reg.register(depth, {'t': np.zeros((5, 6), np.float32)})
 
 
+@needs_real
 def test_k4a_method_on_the_real_calibration_agrees_with_zbuffer() -> None:
     """On a smooth synthetic scene the SDK's affine method and our perspective-correct one agree to 1 mm."""
     from tmrp_ros.core.synthetic import render_frame

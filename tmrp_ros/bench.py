@@ -19,13 +19,39 @@ import statistics
 import subprocess
 import sys
 import time
+from pathlib import Path
 from typing import Any
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
     '2': ((640, 576), (4096, 3072)),
+    'k4a': ((640, 576), (1280, 720)),  # a real Azure Kinect's calibration, NFOV_UNBINNED -> 720P
 }
-METHODS = ('zbuffer', 'tmrp', 'splat')
+METHODS = ('zbuffer', 'tmrp', 'splat', 'k4a')
+K4A_CALIBRATION = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
+
+
+def _setup(experiment: str) -> tuple[Any, Any, Any, Any]:
+    """(source, target, T_target_source, k4a calibration or None) of an experiment."""
+    from tmrp_ros.core.synthetic import camera_pair
+
+    if experiment == 'k4a':
+        from tmrp_ros.core.k4a import K4aCalibration
+
+        cal = K4aCalibration.from_json(K4A_CALIBRATION.read_text(), 'NFOV_UNBINNED', '720P')
+        return cal.depth_camera, cal.color_camera, cal.depth_to_color, cal
+    src_size, dst_size = EXPERIMENTS[experiment]
+    source, target, t = camera_pair(src_size, dst_size)
+    return source, target, t, None
+
+
+def _registration(experiment: str, method: str) -> Any:
+    from tmrp_ros.core import Registration
+
+    source, target, t, cal = _setup(experiment)
+    if cal is not None:
+        return cal.registration(method)
+    return Registration(source, target, t, method)  # type: ignore[arg-type]
 
 
 def _rss_mib() -> float:
@@ -111,7 +137,11 @@ def _quality() -> list[dict[str, Any]]:
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print a table."""
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--experiments', default='1,2', help='comma-separated: 1 (320x288->2560x1440), 2')
+    parser.add_argument(
+        '--experiments',
+        default='1,2,k4a',
+        help='comma-separated: 1 (320x288->2560x1440), 2 (640x576->4096x3072), k4a (NFOV_UNBINNED->720P)',
+    )
     parser.add_argument('--methods', default=','.join(METHODS))
     parser.add_argument('--frames', type=int, default=30, help='timed frames per method')
     parser.add_argument('--quality', action='store_true', help='also print fill/error on the ray-cast truth')
@@ -130,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(header)
     for exp in args.experiments.split(','):
+        if exp == 'k4a' and not K4A_CALIBRATION.exists():
+            print(f'  (experiment k4a skipped: {K4A_CALIBRATION} not found)')
+            continue
         (sw, sh), (tw, th) = EXPERIMENTS[exp]
         for method in args.methods.split(','):
             out = subprocess.run(

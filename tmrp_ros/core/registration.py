@@ -476,5 +476,6 @@ def warm_up(methods: tuple[str, ...] = METHODS) -> None:
         for target in (dst, plain):
             for interp in INTERPOLATIONS:
                 reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
-                reg.register(depth_mm, chans)
-                reg.register(depth_m, chans)
+                used = {k: v for k, v in chans.items() if method != 'k4a' or v.dtype != np.float32}
+                reg.register(depth_mm, used)
+                reg.register(depth_m, used)

@@ -37,9 +37,11 @@ from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
 from tmrp_ros.params import PARAMETERS, ParameterError, Settings, validate
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from rclpy.parameter import Parameter
 
-__all__ = ['RegisterNode', 'main']
+__all__ = ['RegisterNode', 'main', 'spin_node']
 
 #: Parameters whose change needs a restart (they shape subscriptions and publishers).
 RESTART_ONLY = ('channels', 'input_qos', 'output_qos', 'queue_size', 'use_tf', 'diagnostics_period')
@@ -466,24 +468,33 @@ class RegisterNode(Node):
         super().destroy_node()
 
 
-def main(args: list[str] | None = None) -> None:
-    """Run the node until shutdown (Ctrl-C or the ROS context ending)."""
+def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
+    """
+    Init rclpy, build the node, spin it until Ctrl-C or the context ends, then clean up (Humble-portable form).
+
+    A TmrpError while building (bad parameters) prints one line and exits with status 2.
+    """
     rclpy.init(args=args)
-    node: RegisterNode | None = None
+    node: Node | None = None
     try:
-        node = RegisterNode()
+        node = factory()
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except TmrpError as err:
-        print(f'tmrp_register_node: {err}')
+        print(f'{name}: {err}')
         raise SystemExit(2) from None
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the node until shutdown (Ctrl-C or the ROS context ending)."""
+    spin_node(RegisterNode, 'tmrp_register_node', args)
 
 
 if __name__ == '__main__':

@@ -18,14 +18,13 @@ from typing import Any
 
 import cv2
 import numpy as np
-import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 
 from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, RigidTransform, synthetic
+from tmrp_ros.node import spin_node
 
 __all__ = ['SyntheticPublisher', 'main']
 
@@ -142,17 +141,7 @@ class SyntheticPublisher(Node):
 
 def main(args: list[str] | None = None) -> None:
     """Run the publisher until shutdown."""
-    rclpy.init(args=args)
-    node: SyntheticPublisher | None = None
-    try:
-        node = SyntheticPublisher()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+    spin_node(SyntheticPublisher, 'tmrp_synthetic_publisher', args)
 
 
 if __name__ == '__main__':

@@ -71,3 +71,4 @@ def spin_until(node: Any, done: Callable[[], bool], timeout: float) -> bool:
         return done()
     finally:
         executor.remove_node(node)
+        executor.shutdown()

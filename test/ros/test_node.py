@@ -143,6 +143,22 @@ def test_parameters_change_at_runtime(ros_env: dict[str, str], ros_node: Any, tm
     np.testing.assert_array_equal(msgconv.image_to_array(rec.msgs['depth_registered/image_rect'][stamp]), want_depth)
 
 
+def _watch_diagnostics(node: Any) -> dict[str, str]:
+    """The latest key/values the register node published on /diagnostics (updated while spinning)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    diag: dict[str, str] = {}
+
+    def on_diag(msg: Any) -> None:
+        for st in msg.status:
+            if 'tmrp_register_node' in st.name:
+                diag.clear()
+                diag.update({kv.key: kv.value for kv in st.values})
+
+    node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    return diag
+
+
 def _depth_msg(stamp_ns: int, arr: np.ndarray, encoding: str | None = None) -> Any:
     from sensor_msgs.msg import Image
 
@@ -156,7 +172,6 @@ def _depth_msg(stamp_ns: int, arr: np.ndarray, encoding: str | None = None) -> A
 
 def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
     """Unsupported encodings, short data, wrong sizes and time going backwards: dropped, counted, node keeps going."""
-    from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import CameraInfo, Image
 
     from tmrp_ros.core import synthetic
@@ -174,15 +189,7 @@ def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], 
     pub_ri = ros_node.create_publisher(CameraInfo, 'rgb/camera_info', 10)
     outputs: list[Any] = []
     ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
-    diag: dict[str, str] = {}
-
-    def on_diag(msg: Any) -> None:
-        for st in msg.status:
-            if 'tmrp_register_node' in st.name:
-                diag.clear()
-                diag.update({kv.key: kv.value for kv in st.values})
-
-    ros_node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    diag = _watch_diagnostics(ros_node)
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'diagnostics_period:=0.5']
     t = 10_000_000_000
 
@@ -250,18 +257,9 @@ def test_namespaced_and_remapped_node(ros_env: dict[str, str], ros_node: Any, tm
 
 def test_no_subscriber_no_processing(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
     """Without subscribers on the outputs the node registers nothing; a subscriber starts the flow."""
-    from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
 
-    diag: dict[str, str] = {}
-
-    def on_diag(msg: Any) -> None:
-        for st in msg.status:
-            if 'tmrp_register_node' in st.name:
-                diag.clear()
-                diag.update({kv.key: kv.value for kv in st.values})
-
-    ros_node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    diag = _watch_diagnostics(ros_node)
     with _pair(ros_env, tmp_path, [*SMALL, '-p', 'rate:=5.0'], [*NODE, '-p', 'diagnostics_period:=0.5']):
         assert spin_until(ros_node, lambda: int(diag.get('frames_in', 0)) >= 5, STARTUP_S), diag
         assert diag['frames_out'] == '0'

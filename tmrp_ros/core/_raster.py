@@ -437,10 +437,6 @@ def raster_zbuffer(
                     z1 = z[j, i + 1]
                     z2 = z[j + 1, i]
                     z3 = z[j + 1, i + 1]
-                    f0 = j * ws + i
-                    f1 = f0 + 1
-                    f2 = f0 + ws
-                    f3 = f2 + 1
                     if n_valid == 3:
                         drops = (missing, -1)
                     elif abs(z0 - z3) <= abs(z1 - z2):
@@ -450,66 +446,17 @@ def raster_zbuffer(
                     for drop in drops:
                         if drop < 0:
                             continue
-                        if drop == 0:
-                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
-                                u1,
-                                v1,
-                                z1,
-                                f1,
-                                u2,
-                                v2,
-                                z2,
-                                f2,
-                                u3,
-                                v3,
-                                z3,
-                                f3,
-                            )
-                        elif drop == 1:
-                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
-                                u0,
-                                v0,
-                                z0,
-                                f0,
-                                u2,
-                                v2,
-                                z2,
-                                f2,
-                                u3,
-                                v3,
-                                z3,
-                                f3,
-                            )
-                        elif drop == 2:
-                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
-                                u0,
-                                v0,
-                                z0,
-                                f0,
-                                u1,
-                                v1,
-                                z1,
-                                f1,
-                                u3,
-                                v3,
-                                z3,
-                                f3,
-                            )
-                        else:
-                            ax, ay, az, fa, bx, by, bz, fb, cx, cy, cz, fc = (
-                                u0,
-                                v0,
-                                z0,
-                                f0,
-                                u1,
-                                v1,
-                                z1,
-                                f1,
-                                u2,
-                                v2,
-                                z2,
-                                f2,
-                            )
+                        # the triangle is the cell minus corner `drop`, its corners in index order
+                        ca = 1 if drop == 0 else 0
+                        cb = 2 if drop <= 1 else 1
+                        cc = 3 if drop <= 2 else 2
+                        ja, ia = j + (ca >> 1), i + (ca & 1)
+                        jb, ib = j + (cb >> 1), i + (cb & 1)
+                        jc, ic = j + (cc >> 1), i + (cc & 1)
+                        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
+                        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
+                        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
+                        fa, fb, fc = ja * ws + ia, jb * ws + ib, jc * ws + ic
                         zmin = min(az, bz, cz)
                         zmax = max(az, bz, cz)
                         if zmax - zmin > discontinuity_ratio * zmin:

@@ -275,7 +275,8 @@ class RegisterNode(Node):
     def _registration_for(
         self, depth_info: CameraInfo, rgb_info: CameraInfo, generation: int, settings: Settings
     ) -> Registration:
-        key = (generation, id(settings))
+        # camera_infos unchanged, same parameters (the extrinsic may come from TF per frame): reuse
+        key = (generation, settings.extrinsic, tuple(sorted(map(str, settings.values.items()))))
         if self._registration is not None and self._reg_key == key:
             return self._registration
         calibration = settings.values['calibration']

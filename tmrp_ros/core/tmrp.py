@@ -56,9 +56,9 @@ def filter_code(name: str) -> int:
 
 
 def band_rows_for(height: int) -> tuple[int, int]:
-    """(rows per band, thread count): about 8 bands per thread (fewer cells drawn twice; measured), >= 4 rows each."""
+    """(rows per band, thread count): about 16 bands per thread, at least 4 rows each, bands divisible by threads."""
     threads = max(1, numba.get_num_threads())
-    n_bands = max(threads, min(8 * threads, height // 4))
+    n_bands = max(threads, min(16 * threads, height // 4))
     n_bands -= n_bands % threads
     rows = max(1, math.ceil(height / n_bands))
     return rows, threads

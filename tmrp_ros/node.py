@@ -29,6 +29,7 @@ from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import CameraInfo, Image
 
 from tmrp_ros import msgconv
@@ -129,10 +130,17 @@ class RegisterNode(Node):
 
         # -- publishers
         out_qos = qos_from_name(v['output_qos'], max(1, v['queue_size']))
-        self._pub_depth = self.create_publisher(Image, 'depth_registered/image_rect', out_qos)
-        self._pub_info = self.create_publisher(CameraInfo, 'depth_registered/camera_info', out_qos)
+        # qos_overrides./<topic>.publisher.* / .subscription.* parameters refine these per topic (REP 2003 style)
+        qo = QoSOverridingOptions.with_default_policies()
+        self._pub_depth = self.create_publisher(
+            Image, 'depth_registered/image_rect', out_qos, qos_overriding_options=qo
+        )
+        self._pub_info = self.create_publisher(
+            CameraInfo, 'depth_registered/camera_info', out_qos, qos_overriding_options=qo
+        )
         self._pub_channels = {
-            name: self.create_publisher(Image, f'{name}_registered/image', out_qos) for name in self._settings.channels
+            name: self.create_publisher(Image, f'{name}_registered/image', out_qos, qos_overriding_options=qo)
+            for name in self._settings.channels
         }
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
@@ -140,11 +148,19 @@ class RegisterNode(Node):
         self._worker = threading.Thread(target=self._work, name='tmrp_worker', daemon=True)
         self._worker.start()
         in_qos = qos_from_name(v['input_qos'], v['queue_size'])
-        self._sub_depth = self.create_subscription(Image, 'depth/image_rect', self._on_depth, in_qos)
-        self._sub_depth_info = self.create_subscription(CameraInfo, 'depth/camera_info', self._on_depth_info, in_qos)
-        self._sub_rgb_info = self.create_subscription(CameraInfo, 'rgb/camera_info', self._on_rgb_info, in_qos)
+        self._sub_depth = self.create_subscription(
+            Image, 'depth/image_rect', self._on_depth, in_qos, qos_overriding_options=qo
+        )
+        self._sub_depth_info = self.create_subscription(
+            CameraInfo, 'depth/camera_info', self._on_depth_info, in_qos, qos_overriding_options=qo
+        )
+        self._sub_rgb_info = self.create_subscription(
+            CameraInfo, 'rgb/camera_info', self._on_rgb_info, in_qos, qos_overriding_options=qo
+        )
         self._sub_channels = [
-            self.create_subscription(Image, f'{name}/image', lambda m, n=name: self._on_channel(n, m), in_qos)
+            self.create_subscription(
+                Image, f'{name}/image', lambda m, n=name: self._on_channel(n, m), in_qos, qos_overriding_options=qo
+            )
             for name in self._settings.channels
         ]
         self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
@@ -158,7 +174,7 @@ class RegisterNode(Node):
     def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
         values = dict(self._settings.values if self._pending_settings is None else self._pending_settings.values)
         for p in params:
-            if p.name == 'use_sim_time':
+            if p.name not in values:  # use_sim_time, qos_overrides.*: rclpy's own
                 continue
             if p.name in RESTART_ONLY and p.value != values.get(p.name):
                 return SetParametersResult(successful=False, reason=f'{p.name} takes effect only at startup')

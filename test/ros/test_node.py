@@ -266,3 +266,17 @@ def test_no_subscriber_no_processing(ros_env: dict[str, str], ros_node: Any, tmp
         outputs: list[Any] = []
         ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
         assert spin_until(ros_node, lambda: len(outputs) >= 2, 30.0)
+
+
+def test_qos_overrides_parameters(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """qos_overrides./<topic>.publisher.reliability (as in image_pipeline) changes an output's QoS."""
+    from rclpy.qos import ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    outputs: list[Any] = []
+    ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, qos_profile_sensor_data)
+    node = [*NODE, '-p', 'qos_overrides./depth_registered/image_rect.publisher.reliability:=best_effort']
+    with _pair(ros_env, tmp_path, [*SMALL, '-p', 'rate:=5.0'], node):
+        assert spin_until(ros_node, lambda: len(outputs) >= 2, STARTUP_S), (tmp_path / 'node.log').read_text()
+        infos = ros_node.get_publishers_info_by_topic('/depth_registered/image_rect')
+    assert [i.qos_profile.reliability for i in infos] == [ReliabilityPolicy.BEST_EFFORT]

@@ -58,13 +58,15 @@ def _pair(ros_env: dict[str, str], tmp_path: Path, pub: list[str], node: list[st
         yield
 
 
-def _expected(rec: Recorder, stamp: int, method: str = 'zbuffer') -> tuple[np.ndarray, np.ndarray]:
+def _expected(
+    rec: Recorder, stamp: int, method: str = 'zbuffer', calibration: str = 'rectified'
+) -> tuple[np.ndarray, np.ndarray]:
     depth_info = next(iter(rec.msgs['depth/camera_info'].values()))
     rgb_info = next(iter(rec.msgs['rgb/camera_info'].values()))
     settings = validate(load_yaml(config_path('synthetic.yaml')) | {'channels': ['ir'], 'method': method})
     reg = Registration(
-        CameraModel.from_camera_info(depth_info, 'rectified'),
-        CameraModel.from_camera_info(rgb_info, 'rectified'),
+        CameraModel.from_camera_info(depth_info, calibration),  # type: ignore[arg-type]
+        CameraModel.from_camera_info(rgb_info, calibration),  # type: ignore[arg-type]
         settings.extrinsic,
         **settings.registration_options,
     )
@@ -96,13 +98,17 @@ def _matched(rec: Recorder) -> list[int]:
     return rec.common('depth/image_rect', 'ir/image', 'depth_registered/image_rect', 'ir_registered/image')
 
 
-def test_registered_frames_equal_the_core_bit_for_bit(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+@pytest.mark.parametrize(('distorted', 'calibration'), [(False, 'rectified'), (True, 'raw')])
+def test_registered_frames_equal_the_core_bit_for_bit(
+    ros_env: dict[str, str], ros_node: Any, tmp_path: Path, distorted: bool, calibration: str
+) -> None:
     """publisher -> node -> this subscriber: depth, IR, header and camera_info as the core and the RGB info say."""
     rec = _recorder(ros_node)
-    with _pair(ros_env, tmp_path, [*SMALL, '-p', 'rate:=5.0'], NODE):
+    pub = [*SMALL, '-p', 'rate:=5.0', '-p', f'distorted:={str(distorted).lower()}']
+    with _pair(ros_env, tmp_path, pub, [*NODE, '-p', f'calibration:={calibration}']):
         assert spin_until(ros_node, lambda: len(_matched(rec)) >= 3, STARTUP_S), (tmp_path / 'node.log').read_text()
     for stamp in _matched(rec)[:3]:
-        want_depth, want_ir = _expected(rec, stamp)
+        want_depth, want_ir = _expected(rec, stamp, calibration=calibration)
         out = rec.msgs['depth_registered/image_rect'][stamp]
         assert out.header.frame_id == 'rgb_optical_frame'
         assert out.encoding == '16UC1'
@@ -112,6 +118,7 @@ def test_registered_frames_equal_the_core_bit_for_bit(ros_env: dict[str, str], r
         rgb = next(iter(rec.msgs['rgb/camera_info'].values()))
         assert (info.width, info.height, info.header.frame_id) == (rgb.width, rgb.height, 'rgb_optical_frame')
         np.testing.assert_array_equal(info.p, rgb.p)
+        assert info.distortion_model == ('rational_polynomial' if calibration == 'raw' else 'plumb_bob')
     assert (want_depth > 0).mean() > 0.3
 
 

@@ -53,9 +53,11 @@ METHODS: tuple[str, ...] = ('zbuffer', 'tmrp', 'splat', 'k4a')
 INTERPOLATIONS: tuple[str, ...] = ('linear', 'nearest')
 
 #: Default of the z-buffer's depth-discontinuity guard: a triangle is not drawn when
-#: (z_max - z_min) > ratio * z_min over its vertices. Chosen by measurement on the ray-cast scenes
-#: (``python -m tmrp_ros.bench --quality``): 0.05 keeps surfaces slanted up to about 80 degrees at the paper's source
-#: resolutions and leaves occlusion shadows empty; the Azure Kinect SDK uses 0.0469 for the same purpose.
+#: (z_max - z_min) > ratio * z_min over its vertices. Measured on the ray-cast scene (core/synthetic.py): with a
+#: 320x288 source, ratios below 0.03 open false gaps in the floor seen at grazing angle (0.026 % of surface pixels at
+#: 0.02), and every ratio up to 0.2 keeps the occlusion shadows empty (1.0 fills 5.7 % of them); with a 160x144
+#: source (twice the pixel angle) 0.03 still leaves the far floor full of gaps, 0.05 none. 0.05 keeps surfaces
+#: slanted up to about 80 degrees at these resolutions; the Azure Kinect SDK uses 0.0469 for the same purpose.
 DEFAULT_DISCONTINUITY_RATIO = 0.05
 
 

@@ -341,6 +341,42 @@ def register_bag(
     return summary
 
 
+class _Registrar:
+    """
+    Registers frames on two threads, one core each (numba releases the GIL), in submission order of the futures.
+
+    Each thread keeps its own Registration per calibration (their buffers are per object), so two frames are
+    registered at once while the writer thread encodes and stores earlier ones.
+    """
+
+    def __init__(self, workers: int = 2) -> None:
+        import concurrent.futures
+        import threading
+
+        import numba
+
+        self._local = threading.local()
+        self._pool = concurrent.futures.ThreadPoolExecutor(
+            max_workers=workers, thread_name_prefix='tmrp_bag_register', initializer=lambda: numba.set_num_threads(1)
+        )
+
+    def _register(self, source: CameraModel, target: CameraModel, settings: Any, depth: Any, chans: Any) -> Any:
+        key = (source, target, settings.extrinsic, tuple(sorted(map(str, settings.registration_options.items()))))
+        cache = getattr(self._local, 'regs', None)
+        if cache is None or cache[0] != key:
+            cache = (key, Registration(source, target, settings.extrinsic, **settings.registration_options))
+            self._local.regs = cache
+        return cache[1].register(depth, chans)
+
+    def submit(self, source: CameraModel, target: CameraModel, settings: Any, depth: Any, chans: Any) -> Any:
+        """A future of the RegistrationResult."""
+        return self._pool.submit(self._register, source, target, settings, depth, chans)
+
+    def close(self) -> None:
+        """Wait for the workers."""
+        self._pool.shutdown(wait=True)
+
+
 class _Sink:
     """
     Serializes and writes on a thread of its own.
@@ -441,11 +477,34 @@ def _run(
     topic_of_channel = {v: k for k, v in picked.channels.items()}
     infos: dict[str, Any] = {}
     pending: collections.OrderedDict[int, dict[str, Any]] = collections.OrderedDict()
-    reg: Registration | None = None
     reg_key: tuple[Any, ...] | None = None
     target_info: Any = None
     image_cls = ts.types[IMAGE]
     info_cls = ts.types[INFO]
+    registrar = _Registrar()
+    inflight: collections.deque[tuple[Any, ...]] = collections.deque()
+
+    def _drain_one() -> None:
+        future, hdr, log_time, info, encodings, timestamp = inflight.popleft()
+        try:
+            result = future.result()
+        except TmrpError as err:
+            summary.dropped[type(err).__name__] += 1
+            return
+
+        def write_frame() -> None:
+            out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
+            writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
+            writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
+            for name, arr in result.channels.items():
+                enc = encodings[name]
+                img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
+                writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
+
+        sink.submit(write_frame)
+        summary.frames_out += 1
+        bar.update(timestamp, summary.frames_out)
+
     try:
         messages = reader.messages(connections=conns, start=lo, stop=hi)
         for conn, timestamp, raw in messages:
@@ -496,13 +555,11 @@ def _run(
                     continue
                 target = settings.target_model(rgb)
                 key = (source, target)
-                if reg is None or reg_key != key:
-                    reg = Registration(source, target, settings.extrinsic, **settings.registration_options)
+                if reg_key != key:
                     reg_key = key
                     target_info = _target_info(info_cls, rgb_msg, target, settings)
                 depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
                 chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
-                result = reg.register(depth, chans)
             except TmrpError as err:
                 summary.dropped[type(err).__name__] += 1
                 continue
@@ -512,24 +569,10 @@ def _run(
             stamp_msg = ts.types['builtin_interfaces/msg/Time'](sec=int(src_stamp.sec), nanosec=int(src_stamp.nanosec))
             hdr = ts.types['std_msgs/msg/Header'](stamp=stamp_msg, frame_id=frame_id)
             encodings = {name: m.encoding for name, m in entry.items()}
-
-            def write_frame(
-                hdr: Any = hdr,
-                result: Any = result,
-                log_time: int = log_time,
-                info: Any = target_info,
-                encodings: dict[str, str] = encodings,
-            ) -> None:
-                out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
-                writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
-                writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
-                for name, arr in result.channels.items():
-                    enc = encodings[name]
-                    img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
-                    writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
-
-            sink.submit(write_frame)
-            summary.frames_out += 1
+            future = registrar.submit(source, target, settings, depth, chans)
+            inflight.append((future, hdr, log_time, target_info, encodings, timestamp))
+            while len(inflight) > 2:
+                _drain_one()
             bar.update(timestamp, summary.frames_out)
     except BagError:
         raise
@@ -541,6 +584,12 @@ def _run(
             msg = f'the bag is truncated or corrupted: {type(err).__name__}: {err}'
             raise BagError(msg) from None
         raise
+    finally:
+        try:
+            while inflight:
+                _drain_one()
+        finally:
+            registrar.close()
     for rest in pending.values():
         if '__depth__' in rest:
             summary.dropped['incomplete'] += 1
@@ -638,11 +687,18 @@ def play(path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 
                 ros1[c.id] = not isinstance(c.ext, ConnectionExtRosbag2)
             clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
             t0 = reader.start_time + int(start_s * 1e9)
-            # let subscribers match: until one publisher is matched (and a moment for the others), at most 3 s
-            deadline = time.monotonic() + 3.0
-            while time.monotonic() < deadline and not any(p.get_subscription_count() for p in pubs.values()):
+            # let subscribers match before the first message: every topic that has subscribers in the graph must be
+            # matched by its publisher (at least 1 s for discovery, at most 5 s)
+            start = time.monotonic()
+            topic_of = {c.id: c.topic for c in reader.connections}
+            while time.monotonic() - start < 5.0:
+                matched = all(
+                    pub.get_subscription_count() >= min(1, node.count_subscribers(topic_of[cid]))
+                    for cid, pub in pubs.items()
+                )
+                if matched and time.monotonic() - start >= 1.0:
+                    break
                 time.sleep(0.05)
-            time.sleep(0.5)
             while True:
                 wall0 = time.monotonic()
                 last_clock = 0.0

@@ -25,6 +25,14 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 pytest.importorskip('rosbags')
 
 
+def out_text(proc: Any) -> str:
+    """What a finished (or killed) process printed."""
+    if proc.poll() is None:
+        proc.kill()
+    text: str = proc.communicate(timeout=10)[0].decode(errors='replace')[-2000:]
+    return text
+
+
 def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
     """
     Replay with /clock -> node (use_sim_time) -> recorded here == tmrp_bag register, frame by frame.
@@ -53,8 +61,10 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
         live[topic, stamp] = msgconv.image_to_array(msg).copy()
 
-    for topic in ('/cam/depth_registered/image_rect', '/cam/ir_registered/image'):
+    subs = [
         ros_node.create_subscription(Image, topic, lambda m, t=topic: keep(t, m), 10)
+        for topic in ('/cam/depth_registered/image_rect', '/cam/ir_registered/image')
+    ]
     node_args = [
         '--params-file',
         str(config_path('synthetic.yaml')),
@@ -68,8 +78,11 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         'diagnostics_period:=0.2',
     ]
     with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
-        # ready once its subscriptions exist (they are made after the kernels are warm)
+        # ready once its subscriptions exist (made after the kernels are warm) and our subscriptions are matched
+        # with its outputs: the node is lazy and skips frames nobody listens to
         assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, 120.0)
+        assert spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs), 30.0)
+        spin_until(ros_node, lambda: False, 0.5)
         player = subprocess.Popen(
             [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--rate', '0.25'],
             env=ros_env,
@@ -77,7 +90,12 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
             stderr=subprocess.STDOUT,
         )
         try:
-            assert spin_until(ros_node, lambda: len(live) >= len(offline), 60.0), (len(live), len(offline))
+            assert spin_until(ros_node, lambda: len(live) >= len(offline), 60.0), (
+                sorted(live),
+                sorted(offline),
+                out_text(player),
+                (tmp_path / 'node.log').read_text()[-3000:],
+            )
         finally:
             out, _ = player.communicate(timeout=60)
     assert player.returncode == 0, out.decode()

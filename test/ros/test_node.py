@@ -287,3 +287,41 @@ def test_qos_overrides_parameters(ros_env: dict[str, str], ros_node: Any, tmp_pa
         assert spin_until(ros_node, lambda: len(outputs) >= 2, STARTUP_S), (tmp_path / 'node.log').read_text()
         infos = ros_node.get_publishers_info_by_topic('/depth_registered/image_rect')
     assert [i.qos_profile.reliability for i in infos] == [ReliabilityPolicy.BEST_EFFORT]
+
+
+def test_use_rgb_timestamp(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """With use_rgb_timestamp the output carries the RGB camera_info's stamp (depth_image_proc's option)."""
+    from sensor_msgs.msg import CameraInfo, Image
+
+    from tmrp_ros.core import synthetic
+
+    source, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
+    depth = synthetic.render_frame(source).depth_mm
+    infos = []
+    for model, frame in ((source, 'depth_optical_frame'), (target, 'rgb_optical_frame')):
+        info = CameraInfo()
+        msgconv.fill_camera_info(info, model)
+        info.header.frame_id = frame
+        infos.append(info)
+    pub_depth = ros_node.create_publisher(Image, 'depth/image_rect', 10)
+    pub_di = ros_node.create_publisher(CameraInfo, 'depth/camera_info', 10)
+    pub_ri = ros_node.create_publisher(CameraInfo, 'rgb/camera_info', 10)
+    outputs: list[Any] = []
+    ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
+    node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'use_rgb_timestamp:=true']
+    rgb_stamp_ns = 7_250_000_000
+    infos[1].header.stamp.sec, infos[1].header.stamp.nanosec = divmod(rgb_stamp_ns, 1_000_000_000)
+    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+        start = time.monotonic()
+        t = 20_000_000_000
+        while not outputs and time.monotonic() - start < STARTUP_S:
+            t += 100_000_000
+            msg = _depth_msg(t, depth)
+            infos[0].header.stamp = msg.header.stamp
+            pub_di.publish(infos[0])
+            pub_ri.publish(infos[1])
+            pub_depth.publish(msg)
+            spin_until(ros_node, lambda: bool(outputs), 1.0)
+    assert outputs, (tmp_path / 'node.log').read_text()
+    assert _stamp(outputs[0]) == rgb_stamp_ns
+    assert outputs[0].header.frame_id == 'rgb_optical_frame'

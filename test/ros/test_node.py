@@ -177,8 +177,8 @@ def _depth_msg(stamp_ns: int, arr: np.ndarray, encoding: str | None = None) -> A
     return msg
 
 
-def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
-    """Unsupported encodings, short data, wrong sizes and time going backwards: dropped, counted, node keeps going."""
+def _hand_rig(node: Any) -> tuple[np.ndarray, list[Any], tuple[Any, Any, Any], list[Any]]:
+    """This process as the camera driver: a depth frame, both camera_infos, their publishers, the node's outputs."""
     from sensor_msgs.msg import CameraInfo, Image
 
     from tmrp_ros.core import synthetic
@@ -191,11 +191,19 @@ def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], 
         msgconv.fill_camera_info(info, model)
         info.header.frame_id = frame
         infos.append(info)
-    pub_depth = ros_node.create_publisher(Image, 'depth/image_rect', 10)
-    pub_di = ros_node.create_publisher(CameraInfo, 'depth/camera_info', 10)
-    pub_ri = ros_node.create_publisher(CameraInfo, 'rgb/camera_info', 10)
+    pubs = (
+        node.create_publisher(Image, 'depth/image_rect', 10),
+        node.create_publisher(CameraInfo, 'depth/camera_info', 10),
+        node.create_publisher(CameraInfo, 'rgb/camera_info', 10),
+    )
     outputs: list[Any] = []
-    ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
+    node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
+    return depth, infos, pubs, outputs
+
+
+def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """Unsupported encodings, short data, wrong sizes and time going backwards: dropped, counted, node keeps going."""
+    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
     diag = _watch_diagnostics(ros_node)
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'diagnostics_period:=0.5']
     t = 10_000_000_000
@@ -291,23 +299,7 @@ def test_qos_overrides_parameters(ros_env: dict[str, str], ros_node: Any, tmp_pa
 
 def test_use_rgb_timestamp(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
     """With use_rgb_timestamp the output carries the RGB camera_info's stamp (depth_image_proc's option)."""
-    from sensor_msgs.msg import CameraInfo, Image
-
-    from tmrp_ros.core import synthetic
-
-    source, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
-    depth = synthetic.render_frame(source).depth_mm
-    infos = []
-    for model, frame in ((source, 'depth_optical_frame'), (target, 'rgb_optical_frame')):
-        info = CameraInfo()
-        msgconv.fill_camera_info(info, model)
-        info.header.frame_id = frame
-        infos.append(info)
-    pub_depth = ros_node.create_publisher(Image, 'depth/image_rect', 10)
-    pub_di = ros_node.create_publisher(CameraInfo, 'depth/camera_info', 10)
-    pub_ri = ros_node.create_publisher(CameraInfo, 'rgb/camera_info', 10)
-    outputs: list[Any] = []
-    ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
+    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'use_rgb_timestamp:=true']
     rgb_stamp_ns = 7_250_000_000
     infos[1].header.stamp.sec, infos[1].header.stamp.nanosec = divmod(rgb_stamp_ns, 1_000_000_000)

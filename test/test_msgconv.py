@@ -79,3 +79,24 @@ def test_allowed_encodings_are_enforced() -> None:
     """A depth input refuses a colour image."""
     with pytest.raises(EncodingError, match='accepted: 16UC1, 32FC1'):
         image_to_array(_msg(np.zeros((2, 2), np.uint8), 'mono8'), allowed=('16UC1', '32FC1'))
+
+
+def test_scaled_camera_info_describes_the_scaled_model() -> None:
+    """scale_camera_info (what the node publishes with target_scale) agrees with CameraModel.scaled."""
+    from tmrp_ros.core import CameraModel
+    from tmrp_ros.msgconv import fill_camera_info, scale_camera_info
+    from tmrp_ros.params import validate
+
+    rgb = CameraModel(
+        width=640,
+        height=480,
+        K=[[500.0, 0.0, 319.5], [0.0, 505.0, 239.5], [0.0, 0.0, 1.0]],
+        D=(0.1, -0.05, 0.001, 0.0, 0.01),
+    )
+    info = types.SimpleNamespace(roi=types.SimpleNamespace())
+    fill_camera_info(info, rgb)
+    target = validate({'target_scale': 0.5}).target_model(rgb)
+    scale_camera_info(info, target.width, target.height)
+    assert (info.width, info.height) == (320, 240)
+    np.testing.assert_allclose(np.reshape(info.k, (3, 3)), target.K, atol=1e-12)
+    np.testing.assert_allclose(np.reshape(info.p, (3, 4))[:, :3], target.K, atol=1e-12)

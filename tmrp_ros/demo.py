@@ -96,6 +96,8 @@ def _run_viewer(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
     while time.monotonic() < t_end:
         rclpy.spin_once(node, timeout_sec=0.05)
     common = sorted(set(latest['reg']) & set(latest['rgb']) & set(latest['raw']))
+    with_ir = [stamp for stamp in common if stamp in latest['ir']]
+    common = with_ir or common  # prefer a frame whose registered IR arrived too
     pictures = []
     if common:
         stamp = common[-1]

@@ -648,7 +648,9 @@ def _target_info(info_cls: Any, rgb_msg: Any, target: CameraModel, settings: Any
 
 
 # ---------------------------------------------------------------------------------------------------------- play
-def play(path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 0.0, clock: bool = True) -> int:
+def play(
+    path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 0.0, clock: bool = True, wait_s: float = 0.0
+) -> int:
     """Publish a bag at its recorded pace (scaled by rate) with /clock; returns the number of messages sent."""
     import importlib
 
@@ -699,6 +701,7 @@ def play(path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 
                 if matched and time.monotonic() - start >= 1.0:
                     break
                 time.sleep(0.05)
+            time.sleep(max(0.0, wait_s))  # --wait: extra time for late joiners (their own discovery, laziness)
             while True:
                 wall0 = time.monotonic()
                 last_clock = 0.0
@@ -773,6 +776,7 @@ def main(argv: list[str] | None = None) -> int:
     p_play.add_argument('--loop', action='store_true')
     p_play.add_argument('--start', type=float, default=0.0)
     p_play.add_argument('--no-clock', action='store_true')
+    p_play.add_argument('--wait', type=float, default=0.0, help='seconds to wait after subscribers matched')
     args = parser.parse_args(argv)
     try:
         if args.command == 'info':
@@ -800,7 +804,9 @@ def main(argv: list[str] | None = None) -> int:
             )
             print(summary.text())
         else:
-            n = play(args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock)
+            n = play(
+                args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock, wait_s=args.wait
+            )
             print(f'published {n} messages')
     except (TmrpError, OSError) as err:
         print(f'tmrp_bag: {err}', file=sys.stderr)

@@ -84,7 +84,7 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         assert spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs), 30.0)
         spin_until(ros_node, lambda: False, 0.5)
         player = subprocess.Popen(
-            [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--rate', '0.25'],
+            [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--rate', '0.25', '--wait', '2'],
             env=ros_env,
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,

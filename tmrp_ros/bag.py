@@ -30,10 +30,9 @@ import types
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
 import yaml
 
-from tmrp_ros import msgconv
+from tmrp_ros import bagmsg, msgconv
 from tmrp_ros.core import CameraModel, Registration, TmrpError
 from tmrp_ros.params import ParameterError, load_yaml, validate
 
@@ -479,8 +478,6 @@ def _run(
     pending: collections.OrderedDict[int, dict[str, Any]] = collections.OrderedDict()
     reg_key: tuple[Any, ...] | None = None
     target_info: Any = None
-    image_cls = ts.types[IMAGE]
-    info_cls = ts.types[INFO]
     registrar = _Registrar()
     inflight: collections.deque[tuple[Any, ...]] = collections.deque()
 
@@ -494,11 +491,11 @@ def _run(
 
         def write_frame() -> None:
             out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
-            writer.write(out_depth, log_time, ts.serialize_cdr(_image(image_cls, hdr, out_arr, None), IMAGE))
+            writer.write(out_depth, log_time, ts.serialize_cdr(bagmsg.image(ts, hdr, out_arr), IMAGE))
             writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
             for name, arr in result.channels.items():
                 enc = encodings[name]
-                img = _image(image_cls, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
+                img = bagmsg.image(ts, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
                 writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
 
         sink.submit(write_frame)
@@ -557,7 +554,7 @@ def _run(
                 key = (source, target)
                 if reg_key != key:
                     reg_key = key
-                    target_info = _target_info(info_cls, rgb_msg, target, settings)
+                    target_info = _target_info(ts, rgb_msg, target, settings.values['calibration'])
                 depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
                 chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
             except TmrpError as err:
@@ -566,8 +563,7 @@ def _run(
             header = depth_msg.header
             src_stamp = rgb_msg.header.stamp if (settings.values['use_rgb_timestamp'] and rgb_msg) else header.stamp
             frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
-            stamp_msg = ts.types['builtin_interfaces/msg/Time'](sec=int(src_stamp.sec), nanosec=int(src_stamp.nanosec))
-            hdr = ts.types['std_msgs/msg/Header'](stamp=stamp_msg, frame_id=frame_id)
+            hdr = bagmsg.header(ts, int(src_stamp.sec) * 1_000_000_000 + int(src_stamp.nanosec), frame_id)
             encodings = {name: m.encoding for name, m in entry.items()}
             future = registrar.submit(source, target, settings, depth, chans)
             inflight.append((future, hdr, log_time, target_info, encodings, timestamp))
@@ -596,55 +592,13 @@ def _run(
     bar.update(hi or reader.end_time, summary.frames_out, final=True)
 
 
-def _image(image_cls: Any, header: Any, arr: np.ndarray, encoding: str | None) -> Any:
-    """A rosbags Image over the array's own bytes (serialize_cdr makes the one copy)."""
-    fields, data = msgconv.image_layout(arr, encoding)
-    return image_cls(header=header, data=data.reshape(-1).view(np.uint8), **fields)
-
-
-def _target_info(info_cls: Any, rgb_msg: Any, target: CameraModel, settings: Any) -> Any:
-    """The published camera_info: the RGB one (resized if the output is), or one made from a calibration file."""
-    holder = types.SimpleNamespace(roi=types.SimpleNamespace())
-    if rgb_msg is not None:
-        for f in ('width', 'height', 'distortion_model', 'd', 'k', 'r', 'p', 'binning_x', 'binning_y'):
-            setattr(holder, f, getattr(rgb_msg, f))
-        holder.roi = rgb_msg.roi
-        if settings.values['calibration'] == 'rectified':
-            holder.d = []
-            holder.distortion_model = 'plumb_bob'
-        if (int(holder.width), int(holder.height)) != (target.width, target.height):
-            msgconv.scale_camera_info(holder, target.width, target.height)
-        frame_id = rgb_msg.header.frame_id
-    else:
-        msgconv.fill_camera_info(holder, target)
-        frame_id = 'rgb_optical_frame'
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_KILTED)
-    roi = holder.roi
-    roi_msg = ts.types['sensor_msgs/msg/RegionOfInterest'](
-        x_offset=int(roi.x_offset),
-        y_offset=int(roi.y_offset),
-        height=int(roi.height),
-        width=int(roi.width),
-        do_rectify=bool(roi.do_rectify),
-    )
-    hdr = ts.types['std_msgs/msg/Header'](
-        stamp=ts.types['builtin_interfaces/msg/Time'](sec=0, nanosec=0), frame_id=frame_id
-    )
-    return info_cls(
-        header=hdr,
-        height=int(holder.height),
-        width=int(holder.width),
-        distortion_model=str(holder.distortion_model),
-        d=np.asarray(holder.d, np.float64),
-        k=np.asarray(holder.k, np.float64),
-        r=np.asarray(holder.r, np.float64),
-        p=np.asarray(holder.p, np.float64),
-        binning_x=int(holder.binning_x),
-        binning_y=int(holder.binning_y),
-        roi=roi_msg,
-    )
+def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -> Any:
+    """The published camera_info: the RGB one as registered (msgconv.target_camera_info), or the target model's."""
+    if rgb_msg is None:
+        return bagmsg.camera_info(ts, bagmsg.header(ts, 0, 'rgb_optical_frame'), target)
+    holder = types.SimpleNamespace()
+    msgconv.target_camera_info(holder, rgb_msg, target, calibration)
+    return bagmsg.camera_info_of(ts, bagmsg.header(ts, 0, rgb_msg.header.frame_id), holder)
 
 
 # ---------------------------------------------------------------------------------------------------------- play

@@ -6,69 +6,16 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from tmrp_ros import msgconv
+from tmrp_ros import bagmsg
 from tmrp_ros.core import synthetic
 
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from tmrp_ros.core import CameraModel
 
 __all__ = ['write_synthetic_bag']
 
 NS = '/cam'
-
-
-def _header(ts: Any, stamp_ns: int, frame_id: str, ros1: bool) -> Any:
-    time_cls = ts.types['builtin_interfaces/msg/Time']
-    stamp = time_cls(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-    if ros1:
-        return ts.types['std_msgs/msg/Header'](seq=0, stamp=stamp, frame_id=frame_id)
-    return ts.types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id)
-
-
-def _image(ts: Any, header: Any, arr: np.ndarray, encoding: str) -> Any:
-    import types
-
-    h = types.SimpleNamespace()
-    msgconv.fill_image(h, arr, encoding)
-    return ts.types['sensor_msgs/msg/Image'](
-        header=header,
-        height=h.height,
-        width=h.width,
-        encoding=h.encoding,
-        is_bigendian=h.is_bigendian,
-        step=h.step,
-        data=np.frombuffer(h.data, np.uint8).copy(),
-    )
-
-
-def _info(ts: Any, header: Any, model: CameraModel, ros1: bool) -> Any:
-    import types
-
-    h = types.SimpleNamespace(roi=types.SimpleNamespace())
-    msgconv.fill_camera_info(h, model)
-    roi = ts.types['sensor_msgs/msg/RegionOfInterest'](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
-    arrays = {
-        'd': np.asarray(h.d, np.float64),
-        'k': np.asarray(h.k, np.float64),
-        'r': np.asarray(h.r, np.float64),
-        'p': np.asarray(h.p, np.float64),
-    }
-    if ros1:
-        arrays = {k.upper(): v for k, v in arrays.items()}
-    return ts.types['sensor_msgs/msg/CameraInfo'](
-        header=header,
-        height=h.height,
-        width=h.width,
-        distortion_model=h.distortion_model,
-        binning_x=0,
-        binning_y=0,
-        roi=roi,
-        **arrays,
-    )
 
 
 def write_synthetic_bag(
@@ -121,13 +68,13 @@ def write_synthetic_bag(
         conns = {k: writer.add_connection(t, types_[k], typestore=ts) for k, t in topics.items()}
         for k, frame in enumerate(rendered):
             stamp = 1_000_000_000 + k * 100_000_000
-            dh = _header(ts, stamp, 'depth_optical_frame', ros1)
-            rh = _header(ts, stamp, 'rgb_optical_frame', ros1)
+            dh = bagmsg.header(ts, stamp, 'depth_optical_frame', ros1=ros1)
+            rh = bagmsg.header(ts, stamp, 'rgb_optical_frame', ros1=ros1)
             msgs = {
-                'dinfo': _info(ts, dh, source, ros1),
-                'rinfo': _info(ts, rh, target, ros1),
-                'ir': _image(ts, dh, frame.ir, 'mono16'),
-                'depth': _image(ts, dh, frame.depth_mm, '16UC1'),
+                'dinfo': bagmsg.camera_info(ts, dh, source, ros1=ros1),
+                'rinfo': bagmsg.camera_info(ts, rh, target, ros1=ros1),
+                'ir': bagmsg.image(ts, dh, frame.ir, 'mono16'),
+                'depth': bagmsg.image(ts, dh, frame.depth_mm, '16UC1'),
             }
             for key in topics:
                 writer.write(conns[key], stamp, serialize(msgs[key], types_[key]))

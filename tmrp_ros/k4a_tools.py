@@ -19,7 +19,6 @@ import argparse
 import dataclasses
 import shutil
 import sys
-import types
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,14 +26,13 @@ import cv2
 import numpy as np
 import yaml
 
-from tmrp_ros import msgconv
+from tmrp_ros import bagmsg
 from tmrp_ros.core import TmrpError
 from tmrp_ros.core.k4a import COLOR_RESOLUTIONS, DEPTH_MODES, K4aCalibration
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
 
-    from tmrp_ros.core import CameraModel
 
 __all__ = ['K4aRecordingError', 'read_recording', 'register_recording', 'write_calibration_files']
 
@@ -194,35 +192,6 @@ def calibration_main(argv: list[str] | None = None) -> int:
 
 
 # ---------------------------------------------------------------------------------------------------------- register
-def _header(ts: Any, stamp_ns: int, frame_id: str) -> Any:
-    stamp = ts.types['builtin_interfaces/msg/Time'](sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
-    return ts.types['std_msgs/msg/Header'](stamp=stamp, frame_id=frame_id)
-
-
-def _image(ts: Any, header: Any, arr: np.ndarray, encoding: str) -> Any:
-    fields, data = msgconv.image_layout(arr, encoding)
-    return ts.types['sensor_msgs/msg/Image'](header=header, data=data.reshape(-1).view(np.uint8), **fields)
-
-
-def _info(ts: Any, header: Any, model: CameraModel) -> Any:
-    h = types.SimpleNamespace(roi=types.SimpleNamespace())
-    msgconv.fill_camera_info(h, model)
-    roi = ts.types['sensor_msgs/msg/RegionOfInterest'](x_offset=0, y_offset=0, height=0, width=0, do_rectify=False)
-    return ts.types['sensor_msgs/msg/CameraInfo'](
-        header=header,
-        height=h.height,
-        width=h.width,
-        distortion_model=h.distortion_model,
-        d=np.asarray(h.d, np.float64),
-        k=np.asarray(h.k, np.float64),
-        r=np.asarray(h.r, np.float64),
-        p=np.asarray(h.p, np.float64),
-        binning_x=0,
-        binning_y=0,
-        roi=roi,
-    )
-
-
 def _frames_with_depth(rec: K4aRecording) -> Iterator[K4aFrame]:
     for f in rec.frames:
         if f.depth is not None:
@@ -292,20 +261,20 @@ def register_recording(
             chans = {'ir': frame.ir} if frame.ir is not None else {}
             result = reg.register(frame.depth, chans)
             if writer is not None:
-                dh = _header(ts, frame.stamp_ns, 'depth_camera_link')
-                rh = _header(ts, frame.stamp_ns, 'rgb_camera_link')
+                dh = bagmsg.header(ts, frame.stamp_ns, 'depth_camera_link')
+                rh = bagmsg.header(ts, frame.stamp_ns, 'rgb_camera_link')
                 msgs = [
-                    ('depth/camera_info', _info(ts, dh, cal.depth_camera)),
-                    ('rgb/camera_info', _info(ts, rh, cal.color_camera)),
-                    ('depth/image_raw', _image(ts, dh, frame.depth, '16UC1')),
-                    ('depth_registered/image_raw', _image(ts, rh, result.depth, '16UC1')),
-                    ('depth_registered/camera_info', _info(ts, rh, cal.color_camera)),
+                    ('depth/camera_info', bagmsg.camera_info(ts, dh, cal.depth_camera)),
+                    ('rgb/camera_info', bagmsg.camera_info(ts, rh, cal.color_camera)),
+                    ('depth/image_raw', bagmsg.image(ts, dh, frame.depth, '16UC1')),
+                    ('depth_registered/image_raw', bagmsg.image(ts, rh, result.depth, '16UC1')),
+                    ('depth_registered/camera_info', bagmsg.camera_info(ts, rh, cal.color_camera)),
                 ]
                 if frame.ir is not None:
-                    msgs.append(('ir/image_raw', _image(ts, dh, frame.ir, 'mono16')))
-                    msgs.append(('ir_registered/image', _image(ts, rh, result.channels['ir'], 'mono16')))
+                    msgs.append(('ir/image_raw', bagmsg.image(ts, dh, frame.ir, 'mono16')))
+                    msgs.append(('ir_registered/image', bagmsg.image(ts, rh, result.channels['ir'], 'mono16')))
                 if frame.color is not None:
-                    msgs.append(('rgb/image_raw', _image(ts, rh, frame.color, 'bgr8')))
+                    msgs.append(('rgb/image_raw', bagmsg.image(ts, rh, frame.color, 'bgr8')))
                 for name, msg in msgs:
                     typ = 'sensor_msgs/msg/CameraInfo' if 'camera_info' in name else 'sensor_msgs/msg/Image'
                     writer.write(conns[name], frame.stamp_ns, ts.serialize_cdr(msg, typ))

@@ -26,17 +26,20 @@ if TYPE_CHECKING:
     from tmrp_ros.core.camera import CameraModel
 
 __all__ = [
+    'CAMERA_INFO_FIELDS',
     'DEPTH_ENCODINGS',
     'ENCODINGS',
     'ImageLike',
     'camera_info_key',
     'convert_depth',
+    'copy_camera_info',
     'encoding_for',
     'fill_camera_info',
     'fill_image',
     'image_layout',
     'image_to_array',
     'scale_camera_info',
+    'target_camera_info',
 ]
 
 #: encoding -> (dtype, channels)
@@ -253,3 +256,27 @@ def convert_depth(depth: NDArray[Any], encoding: str) -> NDArray[Any]:
         out = np.where(depth > 0, depth.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
         return out
     return depth
+
+
+CAMERA_INFO_FIELDS = ('height', 'width', 'distortion_model', 'd', 'k', 'r', 'p', 'binning_x', 'binning_y', 'roi')
+
+
+def copy_camera_info(dst: Any, src: Any) -> None:
+    """Copy the calibration fields (not the header) of one CameraInfo-like object into another."""
+    for field in CAMERA_INFO_FIELDS:
+        setattr(dst, field, getattr(src, field))
+
+
+def target_camera_info(dst: Any, rgb_info: Any, target: CameraModel, calibration: str) -> None:
+    """
+    The camera_info published with registered images: the RGB one, as the registration used it.
+
+    With ``rectified`` calibration the images are undistorted (D empty); when the output size differs from the RGB
+    image (target size or scale) K and P are rescaled. Header left to the caller.
+    """
+    copy_camera_info(dst, rgb_info)
+    if calibration == 'rectified':
+        dst.d = []
+        dst.distortion_model = 'plumb_bob'
+    if (int(dst.width), int(dst.height)) != (target.width, target.height):
+        scale_camera_info(dst, target.width, target.height)

@@ -110,6 +110,7 @@ class RegisterNode(Node):
         self._last_stamp_ns = -1
         self._registration: Registration | None = None
         self._reg_key: tuple[Any, ...] | None = None
+        self._reg_built: tuple[Any, ...] | None = None  # (source, target, extrinsic, options) of _registration
         self._target_info: CameraInfo | None = None
 
         # -- kernels compiled (or loaded from numba's cache) before anything is subscribed
@@ -300,26 +301,15 @@ class RegisterNode(Node):
         rgb = CameraModel.from_camera_info(rgb_info, calibration)
         target = settings.target_model(rgb)
         extrinsic = settings.extrinsic
-        old = self._registration
-        if (
-            old is not None
-            and old.source == source
-            and old.target == target
-            and old.T_target_source == extrinsic
-            and self._options_of(old) == settings.registration_options
-        ):
-            self._reg_key = key
-            return old
-        reg = Registration(source, target, extrinsic, **settings.registration_options)
+        options = settings.registration_options
+        built = (source, target, extrinsic, options)
+        if self._registration is not None and self._reg_built == built:
+            self._reg_key = key  # e.g. a camera_info re-sent with another frame_id but the same calibration
+            return self._registration
+        reg = Registration(source, target, extrinsic, **options)
+        self._reg_built = built
         info = CameraInfo()
-        info.header = rgb_info.header
-        for field in ('height', 'width', 'distortion_model', 'd', 'k', 'r', 'p', 'binning_x', 'binning_y', 'roi'):
-            setattr(info, field, getattr(rgb_info, field))
-        if calibration == 'rectified':
-            info.d = []
-            info.distortion_model = 'plumb_bob'
-        if (target.width, target.height) != (rgb.width, rgb.height):
-            msgconv.scale_camera_info(info, target.width, target.height)
+        msgconv.target_camera_info(info, rgb_info, target, calibration)
         self._target_info = info
         self._registration = reg
         self._reg_key = key
@@ -327,18 +317,6 @@ class RegisterNode(Node):
             f'calibration set: {source.width}x{source.height} -> {target.width}x{target.height}, method {reg.method}'
         )
         return reg
-
-    @staticmethod
-    def _options_of(reg: Registration) -> dict[str, Any]:
-        return {
-            'method': reg.method,
-            'filter': reg.filter,
-            'discontinuity_ratio': reg.discontinuity_ratio,
-            'depth_min_m': reg.depth_min_m,
-            'depth_max_m': reg.depth_max_m,
-            'channel_interpolation': reg.channel_interpolation,
-            'max_target_pixels': reg.max_target_pixels,
-        }
 
     def _extrinsic_from_tf(self, depth_info: CameraInfo, rgb_info: CameraInfo, settings: Settings) -> Settings:
         """With use_tf, replace the parameter extrinsic by TF's rgb <- depth transform when it is available."""
@@ -412,8 +390,7 @@ class RegisterNode(Node):
         msgconv.fill_image(img, out_depth)
         info = CameraInfo()
         assert self._target_info is not None
-        for field in ('height', 'width', 'distortion_model', 'd', 'k', 'r', 'p', 'binning_x', 'binning_y', 'roi'):
-            setattr(info, field, getattr(self._target_info, field))
+        msgconv.copy_camera_info(info, self._target_info)
         info.header = header
         self._pub_depth.publish(img)
         self._pub_info.publish(info)

@@ -681,6 +681,13 @@ def play(
                     sent += 1
                 if not loop:
                     break
+            # do not exit before subscribers have the last messages (they would be lost with us): reliable ones
+            # acknowledge, best-effort ones (sensor-data QoS) get a second of grace
+            from rclpy.duration import Duration
+
+            for pub in pubs.values():
+                pub.wait_for_all_acked(Duration(seconds=2.0))
+            time.sleep(1.0)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

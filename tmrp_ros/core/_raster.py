@@ -330,26 +330,37 @@ def _draw_z(
                         chan_out[c, uy, ux] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, error_model='numpy')
 def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
     """
     Inverse-depth rows to output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN).
 
+    The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes; 1/0 = inf falls out of range.
     Channel planes get NaN where no surface was drawn.
     """
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]
+    thousand = np.float32(1000.0)
+    half = np.float32(0.5)
+    one = np.float32(1.0)
+    top = np.float32(65536.0)
     for y in range(y0, y1 + 1):
         uy = np.uint64(y)
+        if out_mm:
+            for x in range(width):
+                ux = np.uint64(x)
+                mm = thousand / izbuf[uy, ux] + half
+                out[uy, ux] = np.uint16(np.int32(mm if (mm >= one) & (mm < top) else np.float32(0.0)))
+        else:
+            for x in range(width):
+                ux = np.uint64(x)
+                iz = izbuf[uy, ux]
+                out[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
+        if n_ch == 0:
+            continue
         for x in range(width):
             ux = np.uint64(x)
-            iz = izbuf[uy, ux]
-            if out_mm:
-                mm = math.floor(1000.0 / iz + 0.5) if iz > 0.0 else 0.0
-                out[uy, ux] = mm if (mm >= 1.0 and mm <= 65535.0) else 0
-            else:
-                out[uy, ux] = 1.0 / iz if iz > 0.0 else math.nan
-            if n_ch and iz <= 0.0:
+            if izbuf[uy, ux] <= 0.0:
                 for c in range(n_ch):
                     chan_out[c, uy, ux] = math.nan
 

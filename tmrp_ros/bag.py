@@ -34,6 +34,7 @@ import yaml
 
 from tmrp_ros import bagmsg, msgconv
 from tmrp_ros.core import CameraModel, Registration, TmrpError
+from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import ParameterError, load_yaml, validate
 
 if TYPE_CHECKING:
@@ -739,6 +740,7 @@ def main(argv: list[str] | None = None) -> int:
     p_play.add_argument('--no-clock', action='store_true')
     p_play.add_argument('--wait', type=float, default=0.0, help='seconds to wait after subscribers matched')
     args = parser.parse_args(argv)
+    keep_large_allocations()
     try:
         if args.command == 'info':
             print(info(args.bag))

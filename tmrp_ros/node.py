@@ -35,6 +35,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration, TmrpError, warm_up
 from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
+from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import PARAMETERS, ParameterError, Settings, validate
 
 if TYPE_CHECKING:
@@ -488,6 +489,7 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
 
 def main(args: list[str] | None = None) -> None:
     """Run the node until shutdown (Ctrl-C or the ROS context ending)."""
+    keep_large_allocations()  # every frame moves image-sized buffers: keep them in the heap (tmrp_ros.memory)
     spin_node(RegisterNode, 'tmrp_register_node', args)
 
 

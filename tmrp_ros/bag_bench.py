@@ -21,6 +21,7 @@ from pathlib import Path
 
 from tmrp_ros.bag import register_bag
 from tmrp_ros.bag_fixtures import write_synthetic_bag
+from tmrp_ros.bench import frame_times
 from tmrp_ros.core import warm_up
 from tmrp_ros.launching import config_path
 from tmrp_ros.memory import keep_large_allocations
@@ -37,12 +38,7 @@ def _core_only(src_size: tuple[int, int], dst_size: tuple[int, int], method: str
     source, target, t = camera_pair(src_size, dst_size, distorted=False)  # as write_synthetic_bag
     depth = [render_frame(source, t=0.1 * k).depth_mm for k in range(4)]
     reg = Registration(source, target, t, method)  # type: ignore[arg-type]
-    reg.register(depth[0])
-    times = []
-    for k in range(frames):
-        t0 = time.perf_counter()
-        reg.register(depth[k % 4])
-        times.append(time.perf_counter() - t0)
+    times = frame_times(reg, depth, frames)
     return 1.0 / statistics.median(times)
 
 

@@ -58,6 +58,17 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def frame_times(reg: Any, depth_frames: list[Any], frames: int) -> list[float]:
+    """Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed)."""
+    reg.register(depth_frames[0])
+    times = []
+    for k in range(frames):
+        t0 = time.perf_counter()
+        reg.register(depth_frames[k % len(depth_frames)])
+        times.append(time.perf_counter() - t0)
+    return times
+
+
 def _child(experiment: str, method: str, frames: int) -> dict[str, Any]:
     """Time one method (and cv2.registerDepth) in this process; returns the figures."""
     import cv2
@@ -72,12 +83,7 @@ def _child(experiment: str, method: str, frames: int) -> dict[str, Any]:
     depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
     rss_before = _rss_mib()
     reg = Registration(source, target, t, method)  # type: ignore[arg-type]
-    reg.register(depth_frames[0])
-    times = []
-    for k in range(frames):
-        t0 = time.perf_counter()
-        reg.register(depth_frames[k % 4])
-        times.append(time.perf_counter() - t0)
+    times = frame_times(reg, depth_frames, frames)
     rss_peak = _rss_mib()
     rt = t.matrix.astype(np.float32)
     cv_times = []

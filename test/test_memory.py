@@ -10,7 +10,7 @@ import sys
 
 _PROBE = """
 import numpy as np
-import tmrp_ros.core, tmrp_ros.bag  # importing the library must not touch malloc settings
+import tmrp_ros.core, tmrp_ros.bag  # the library imports beside it
 from tmrp_ros.memory import keep_large_allocations
 ok = keep_large_allocations()
 # large buffers still allocate, fill and free normally afterwards

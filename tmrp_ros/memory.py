@@ -8,7 +8,7 @@ with a fresh ``mmap``: each registered 2560x1440 image, each serialized message,
 then page-faults its way in (about 1,800 faults and a kernel zeroing per 7.4 MB buffer) and is unmapped again when
 freed. Measured on our 2-core machine with ``tmrp_bag register`` at experiment #1: 5,200 minor faults per frame
 and about 16 ms of kernel time per frame; with the thresholds below, 250 faults and 5 ms, and frames/s from 35 to
-47. The executables (``tmrp_bag``, ``tmrp_register_node`` and the benchmarks) call :func:`keep_large_allocations`
+47. The executables (``tmrp_bag``, ``tmrp_register_node`` and the bag benchmark) call :func:`keep_large_allocations`
 once at start; the library itself never changes process settings.
 """
 

@@ -202,6 +202,52 @@ def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
 
 # ---------------------------------------------------------------------------------------------------------- z-buffer
 @njit(cache=True, nogil=True, inline='always')
+def _z_setup(
+    ax: float, ay: float, az: float, bx: float, by: float, bz: float, cx: float, cy: float, cz: float
+) -> tuple[
+    bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+    float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+]:  # fmt: skip
+    """
+    Triangle setup of the z-buffer: canonical edges, vertex weights and the 1/Z plane.
+
+    Returns (ok, edge 0 (o x, o y, dx, dy, sign), edge 1, edge 2, iza, izb, izc, edge-function coefficients
+    (e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x), g00, gy, gx); ok is False for a degenerate triangle. The signs
+    are normalised to a positive area. The weight of a is edge b->c, of b edge c->a, of c edge a->b; each edge
+    function is affine, w_e(x, y) = e_c + e_y * y + e_x * x, and 1/Z = (wa/za + wb/zb + wc/zc) / area =
+    g00 + gy * y + gx * x.
+    """
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
+    ok = area != 0.0 and math.isfinite(area)
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    if not ok:
+        area = 1.0
+    iza = 1.0 / (az * area)
+    izb = 1.0 / (bz * area)
+    izc = 1.0 / (cz * area)
+    e0c = s0 * (d0y * o0x - d0x * o0y)
+    e1c = s1 * (d1y * o1x - d1x * o1y)
+    e2c = s2 * (d2y * o2x - d2x * o2y)
+    e0y = s0 * d0x
+    e1y = s1 * d1x
+    e2y = s2 * d2x
+    e0x = -s0 * d0y
+    e1x = -s1 * d1y
+    e2x = -s2 * d2y
+    g00 = e0c * iza + e1c * izb + e2c * izc
+    gy = e0y * iza + e1y * izb + e2y * izc
+    gx = e0x * iza + e1x * izb + e2x * izc
+    return (
+        ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, iza, izb, izc,
+        e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, g00, gy, gx,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _draw_z(
     ax: float,
     ay: float,
@@ -235,32 +281,10 @@ def _draw_z(
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
     if x0 > x1:
         return
-    # weight of a: edge b->c; of b: edge c->a; of c: edge a->b
-    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
-    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
-    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
-    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
-    if area == 0.0 or not math.isfinite(area):
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, iza, izb, izc,
+     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
+    if not ok:
         return
-    if area < 0.0:
-        s0, s1, s2, area = -s0, -s1, -s2, -area
-    iza = 1.0 / (az * area)
-    izb = 1.0 / (bz * area)
-    izc = 1.0 / (cz * area)
-    # each edge function is affine: w_e(x, y) = e00 + ey * y + ex * x
-    e0c = s0 * (d0y * o0x - d0x * o0y)
-    e1c = s1 * (d1y * o1x - d1x * o1y)
-    e2c = s2 * (d2y * o2x - d2x * o2y)
-    e0y = s0 * d0x
-    e1y = s1 * d1x
-    e2y = s2 * d2x
-    e0x = -s0 * d0y
-    e1x = -s1 * d1y
-    e2x = -s2 * d2y
-    # 1/Z = (wa/za + wb/zb + wc/zc) / area = g00 + gy * y + gx * x
-    g00 = e0c * iza + e1c * izb + e2c * izc
-    gy = e0y * iza + e1y * izb + e2y * izc
-    gx = e0x * iza + e1x * izb + e2x * izc
     n_ch = vals.shape[0]
     hs_ws = vals.shape[2]
     ja = ia // hs_ws
@@ -330,6 +354,152 @@ def _draw_z(
                         chan_out[c, uy, ux] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
 
 
+# ---------------------------------------------------------------------------------------------------------- z-buffer, cell pass
+#: The depth-only z-buffer draws a cell's one or two triangles together, CELL_ROWS target rows by CELL_LANES columns
+#: at most (a 2x2 source cell covers ~6 x 6 target pixels at the paper's sizes; larger cells take the per-triangle
+#: path). The row bounds of all rows are computed at once and each row is one fixed-width, branch-free vector pass.
+CELL_LANES = 16
+CELL_ROWS = 16
+#: Per triangle slot of the cell scratch: for each edge e, [5e:5e+5] = origin x, origin y, dx/dy, left pad, right pad
+#: (the pads, 0 or -inf / +inf, make the crossing bound the left or the right end of the row interval); [15:18] =
+#: the 1/Z plane g00, gy, gx.
+_SLOT = 18
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _store_edge(t: np.ndarray, slot: int, at: int, kind: int, ox: float, oy: float, dx: float, dy: float) -> None:
+    """Edge ``kind`` (see _edge_bound) as a branch-free row bound; a horizontal edge bounds nothing."""
+    if kind == 0:
+        t[slot, at] = 0.0
+        t[slot, at + 1] = 0.0
+        t[slot, at + 2] = 0.0
+        t[slot, at + 3] = -np.inf
+        t[slot, at + 4] = np.inf
+    else:
+        t[slot, at] = ox
+        t[slot, at + 1] = oy
+        t[slot, at + 2] = dx / dy
+        t[slot, at + 3] = 0.0 if kind < 0 else -np.inf
+        t[slot, at + 4] = np.inf if kind < 0 else 0.0
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _setup_z(
+    ax: float,
+    ay: float,
+    az: float,
+    bx: float,
+    by: float,
+    bz: float,
+    cx: float,
+    cy: float,
+    cz: float,
+    width: int,
+    y0: int,
+    y1: int,
+    t: np.ndarray,
+    ti: np.ndarray,
+    slot: int,
+) -> bool:
+    """
+    Set up one depth-only triangle in cell slot ``slot`` for _draw_cell_z.
+
+    The same bounding box, canonical edges and 1/Z plane as _draw_z, so the pixels and values drawn are identical.
+    Returns False when the triangle draws nothing (outside the band, degenerate).
+    """
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
+    if x0 > x1:
+        return False
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, _iza, _izb, _izc,
+     _e0c, _e1c, _e2c, _e0y, _e1y, _e2y, _e0x, _e1x, _e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
+    if not ok:
+        return False
+    t[slot, 15] = g00
+    t[slot, 16] = gy
+    t[slot, 17] = gx
+    _store_edge(t, slot, 0, _edge_bound(s0, d0y), o0x, o0y, d0x, d0y)
+    _store_edge(t, slot, 5, _edge_bound(s1, d1y), o1x, o1y, d1x, d1y)
+    _store_edge(t, slot, 10, _edge_bound(s2, d2y), o2x, o2y, d2x, d2y)
+    ti[slot, 0] = x0
+    ti[slot, 1] = x1
+    ti[slot, 2] = ya
+    ti[slot, 3] = yb
+    return True
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _bound(
+    ox: float, oy: float, m: float, lpad: float, rpad: float, fy: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """Narrow [lo, hi] by one edge's crossing with row fy (canonical, as _narrow; branch-free by the pads)."""
+    xc = ox + m * (fy - oy)
+    return max(lo, xc + lpad), min(hi, xc + rpad)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, izbuf: np.ndarray, rb: np.ndarray) -> None:
+    """
+    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti into izbuf, whose union fits CELL_ROWS x CELL_LANES.
+
+    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the max and min of its edges' crossings
+    (the closed, crack-free test of _draw_z: x >= crossing is x >= ceil(crossing) for integer x), and takes
+    max(izbuf, float32(g00 + gy * y + gx * x)): bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch.
+    """
+    width = izbuf.shape[1]
+    x0 = ti[0, 0]
+    ya = ti[0, 2]
+    yb = ti[0, 3]
+    q = 1 if n_tri == 2 else 0
+    if n_tri == 2:
+        x0 = min(x0, ti[1, 0])
+        ya = min(ya, ti[1, 2])
+        yb = max(yb, ti[1, 3])
+    xw = min(x0, width - CELL_LANES)
+    fxw = float(xw)
+    # the second slot repeats the first, drawn nowhere, when there is one triangle
+    bya = ti[q, 2] if n_tri == 2 else np.int64(1)
+    byb = ti[q, 3] if n_tri == 2 else np.int64(0)
+    for r in range(CELL_ROWS):
+        y = ya + r
+        fy = float(y)
+        lo1 = float(ti[0, 0])
+        hi1 = float(ti[0, 1]) if (y >= ti[0, 2]) & (y <= ti[0, 3]) else -np.inf
+        lo1, hi1 = _bound(t[0, 0], t[0, 1], t[0, 2], t[0, 3], t[0, 4], fy, lo1, hi1)
+        lo1, hi1 = _bound(t[0, 5], t[0, 6], t[0, 7], t[0, 8], t[0, 9], fy, lo1, hi1)
+        lo1, hi1 = _bound(t[0, 10], t[0, 11], t[0, 12], t[0, 13], t[0, 14], fy, lo1, hi1)
+        lo2 = float(ti[q, 0])
+        hi2 = float(ti[q, 1]) if (y >= bya) & (y <= byb) else -np.inf
+        lo2, hi2 = _bound(t[q, 0], t[q, 1], t[q, 2], t[q, 3], t[q, 4], fy, lo2, hi2)
+        lo2, hi2 = _bound(t[q, 5], t[q, 6], t[q, 7], t[q, 8], t[q, 9], fy, lo2, hi2)
+        lo2, hi2 = _bound(t[q, 10], t[q, 11], t[q, 12], t[q, 13], t[q, 14], fy, lo2, hi2)
+        # bounds relative to the window start (exact: an integer off a double of the same sign and larger size)
+        rb[r] = lo1 - fxw
+        rb[CELL_ROWS + r] = hi1 - fxw
+        rb[2 * CELL_ROWS + r] = lo2 - fxw
+        rb[3 * CELL_ROWS + r] = hi2 - fxw
+        rb[4 * CELL_ROWS + r] = t[0, 15] + t[0, 16] * fy
+        rb[5 * CELL_ROWS + r] = t[q, 15] + t[q, 16] * fy
+    gx1 = t[0, 17]
+    gx2 = t[q, 17]
+    zero = np.float32(0.0)
+    for r in range(yb - ya + 1):
+        uy = np.uint64(ya + r)
+        lo1 = rb[r]
+        hi1 = rb[CELL_ROWS + r]
+        lo2 = rb[2 * CELL_ROWS + r]
+        hi2 = rb[3 * CELL_ROWS + r]
+        g1 = rb[4 * CELL_ROWS + r]
+        g2 = rb[5 * CELL_ROWS + r]
+        for k in range(CELL_LANES):
+            fk = float(k)
+            fx = fxw + fk
+            p1 = np.float32(g1 + gx1 * fx) if (fk >= lo1) & (fk <= hi1) else zero
+            p2 = np.float32(g2 + gx2 * fx) if (fk >= lo2) & (fk <= hi2) else zero
+            p = max(p1, p2)
+            ux = np.uint64(xw + k)
+            izbuf[uy, ux] = max(izbuf[uy, ux], p)
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
     """
@@ -365,6 +535,15 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
                     chan_out[c, uy, ux] = math.nan
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _triangle_corners(j: int, i: int, drop: int) -> tuple[int, int, int, int, int, int]:
+    """(ja, ia, jb, ib, jc, ic): the triangle "cell (i, j) minus corner drop", its corners in index order."""
+    ca = 1 if drop == 0 else 0
+    cb = 2 if drop <= 1 else 1
+    cc = 3 if drop <= 2 else 2
+    return j + (ca >> 1), i + (ca & 1), j + (cb >> 1), i + (cb & 1), j + (cc >> 1), i + (cc & 1)
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def raster_zbuffer(
     u: np.ndarray,
@@ -386,11 +565,12 @@ def raster_zbuffer(
     A full cell is split along the diagonal whose end depths differ least (it follows creases and silhouettes); a
     cell with one invalid corner gives one triangle. A triangle whose vertex depths differ by more than
     ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). vals (C, Hs, Ws) float32 are the
-    channels, nearest (C,) bool their interpolation. Writes izbuf (H, W) float32 1/Z (0 = empty), chan_out
+    channels, nearest (C,) bool their interpolation. Without channels a cell's triangles are drawn together by
+    _draw_cell_z (the same pixels and values as _draw_z, in vector passes). Writes izbuf (H, W) float32 1/Z (0 = empty), chan_out
     (C, H, W) float32 (NaN = empty) and out (H, W) uint16 mm or float32 m.
     """
     hs, ws = u.shape
-    height = izbuf.shape[0]
+    height, width = izbuf.shape
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
@@ -399,6 +579,9 @@ def raster_zbuffer(
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         coef = np.empty((n_ch, 3))
+        t = np.empty((2, _SLOT))
+        ti = np.empty((2, 5), np.int64)
+        rb = np.empty(6 * CELL_ROWS)
         for y in range(y0, y1 + 1):
             izbuf[y, :] = 0.0
         for j in range(hs - 1):
@@ -454,37 +637,48 @@ def raster_zbuffer(
                         drops = (2, 1)
                     else:
                         drops = (3, 0)
+                    n_tri = 0
                     for drop in drops:
                         if drop < 0:
                             continue
-                        # the triangle is the cell minus corner `drop`, its corners in index order
-                        ca = 1 if drop == 0 else 0
-                        cb = 2 if drop <= 1 else 1
-                        cc = 3 if drop <= 2 else 2
-                        ja, ia = j + (ca >> 1), i + (ca & 1)
-                        jb, ib = j + (cb >> 1), i + (cb & 1)
-                        jc, ic = j + (cc >> 1), i + (cc & 1)
+                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
                         ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
                         bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
                         cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
-                        fa, fb, fc = ja * ws + ia, jb * ws + ib, jc * ws + ic
                         zmin = min(az, bz, cz)
                         zmax = max(az, bz, cz)
                         if zmax - zmin > discontinuity_ratio * zmin:
                             continue
+                        # with channels every triangle takes the per-triangle path; depth only, it is set up
+                        # for the cell pass (and dropped here when it draws nothing)
+                        if n_ch > 0 or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
+                            ti[n_tri, 4] = drop
+                            n_tri += 1
+                    if n_tri == 0:
+                        continue
+                    if n_ch == 0 and width >= CELL_LANES:
+                        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
+                        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
+                        cya = min(ti[0, 2], ti[n_tri - 1, 2])
+                        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
+                        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
+                            _draw_cell_z(t, ti, n_tri, izbuf, rb)
+                            continue
+                    for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
+                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
                         _draw_z(
-                            ax,
-                            ay,
-                            az,
-                            fa,
-                            bx,
-                            by,
-                            bz,
-                            fb,
-                            cx,
-                            cy,
-                            cz,
-                            fc,
+                            u[ja, ia],
+                            v[ja, ia],
+                            z[ja, ia],
+                            ja * ws + ia,
+                            u[jb, ib],
+                            v[jb, ib],
+                            z[jb, ib],
+                            jb * ws + ib,
+                            u[jc, ic],
+                            v[jc, ic],
+                            z[jc, ic],
+                            jc * ws + ic,
                             y0,
                             y1,
                             izbuf,

@@ -1,0 +1,69 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The z-buffer kernel's two drawing paths: the depth-only cell pass must equal the per-triangle path bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tmrp_ros.core import Registration, _raster
+from tmrp_ros.core import synthetic as syn
+from tmrp_ros.core.tmrp import band_rows_for
+
+
+def _zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int], n_ch: int) -> np.ndarray:
+    """The kernel's 1/Z buffer, depth only (n_ch = 0: cell pass) or with n_ch channels (per-triangle path)."""
+    height, width = size
+    hs, ws = u.shape
+    vals = np.ones((n_ch, hs, ws), np.float32)
+    izbuf = np.full((height, width), np.nan, np.float32)  # the kernel must clear it
+    band_rows, threads = band_rows_for(height)
+    _raster.raster_zbuffer(
+        u,
+        v,
+        z,
+        vals,
+        np.zeros(n_ch, np.bool_),
+        0.05,
+        band_rows,
+        threads,
+        izbuf,
+        np.empty((n_ch, height, width), np.float32),
+        True,
+        np.empty((height, width), np.uint16),
+    )
+    return izbuf
+
+
+@pytest.mark.parametrize('seed', range(6))
+@pytest.mark.parametrize('pitch', [0.7, 3.0, 6.0, 13.0])
+def test_cell_pass_equals_per_triangle_path_on_jittered_meshes(seed: int, pitch: float) -> None:
+    """Random meshes (both windings, slivers, folds, invalid corners, the image border) at several cell sizes."""
+    rng = np.random.default_rng(seed)
+    height, width = 40, 64
+    hs, ws = int(height / pitch) + 3, int(width / pitch) + 3  # the mesh overhangs the image on every side
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    u = ii * pitch - 2.0 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    v = jj * pitch - 1.5 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    u = np.where(rng.random((hs, ws)) < 0.3, np.round(u), u)  # vertices on pixel centres
+    v = np.where(rng.random((hs, ws)) < 0.3, np.round(v), v)
+    z = 1.0 + 0.02 * rng.random((hs, ws))
+    u[rng.random((hs, ws)) < 0.08] = np.nan
+    v[np.isnan(u)] = np.nan
+    depth_only = _zbuffer(u, v, z, (height, width), 0)
+    with_channel = _zbuffer(u, v, z, (height, width), 1)
+    assert (depth_only > 0).mean() > 0.5
+    np.testing.assert_array_equal(depth_only, with_channel)
+
+
+@pytest.mark.parametrize(('source', 'target'), [((160, 144), (640, 360)), ((16, 12), (640, 360))])
+def test_depth_is_the_same_with_and_without_channels(source: tuple[int, int], target: tuple[int, int]) -> None:
+    """Small cells (the cell pass) and cells larger than its window (the per-triangle fallback) on the scene."""
+    src, dst, t = syn.camera_pair(source, target)
+    frame = syn.render_frame(src, t=0.3)
+    reg = Registration(src, dst, t, 'zbuffer')
+    alone = reg.register(frame.depth_mm).depth
+    with_ir = reg.register(frame.depth_mm, {'ir': frame.ir}).depth
+    assert (alone > 0).mean() > 0.4
+    np.testing.assert_array_equal(alone, with_ir)

@@ -13,12 +13,13 @@ from tmrp_ros.core.tmrp import band_rows_for
 
 
 def _zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int], n_ch: int) -> np.ndarray:
-    """The kernel's 1/Z buffer, depth only (n_ch = 0: cell pass) or with n_ch channels (per-triangle path)."""
+    """The kernel's float32 metres, depth only (n_ch = 0: the cell pass) or with n_ch channels (per-triangle path)."""
     height, width = size
     hs, ws = u.shape
     vals = np.ones((n_ch, hs, ws), np.float32)
-    izbuf = np.full((height, width), np.nan, np.float32)  # the kernel must clear it
     band_rows, threads = band_rows_for(height)
+    band_izbuf = np.full((threads, band_rows, width), np.nan, np.float32)  # the kernel must clear it
+    out = np.empty((height, width), np.float32)
     _raster.raster_zbuffer(
         u,
         v,
@@ -28,12 +29,12 @@ def _zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int],
         0.05,
         band_rows,
         threads,
-        izbuf,
+        band_izbuf,
         np.empty((n_ch, height, width), np.float32),
-        True,
-        np.empty((height, width), np.uint16),
+        False,
+        out,
     )
-    return izbuf
+    return out
 
 
 @pytest.mark.parametrize('seed', range(6))
@@ -53,8 +54,8 @@ def test_cell_pass_equals_per_triangle_path_on_jittered_meshes(seed: int, pitch:
     v[np.isnan(u)] = np.nan
     depth_only = _zbuffer(u, v, z, (height, width), 0)
     with_channel = _zbuffer(u, v, z, (height, width), 1)
-    assert (depth_only > 0).mean() > 0.5
-    np.testing.assert_array_equal(depth_only, with_channel)
+    assert np.isfinite(depth_only).mean() > 0.5
+    np.testing.assert_array_equal(depth_only, with_channel)  # NaN where empty, on both
 
 
 @pytest.mark.parametrize(('source', 'target'), [((160, 144), (640, 360)), ((16, 12), (640, 360))])

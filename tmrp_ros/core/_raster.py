@@ -270,9 +270,9 @@ def _draw_z(
     chan_out: np.ndarray,
 ) -> None:
     """
-    Draw one triangle (vertex flat indices ia, ib, ic) into the inverse-depth buffer and the channel planes.
+    Draw one triangle (vertex flat indices ia, ib, ic) into the band's 1/Z buffer and the channel planes.
 
-    1/Z is affine in the image (perspective-correct depth), and so is c/Z for every channel c, so a linear channel
+    izbuf row 0 is target row y0; chan_out is indexed by target rows. 1/Z is affine in the image (perspective-correct depth), and so is c/Z for every channel c, so a linear channel
     costs one multiply-add per written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex
     with the largest perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed
     edges.
@@ -329,16 +329,17 @@ def _draw_z(
         g0 = g00 + gy * fy
         # unsigned indices: no negative-index wrap-around test, so the span loop vectorizes
         uy = np.uint64(y)
+        ur = np.uint64(y - y0)
         if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
                 ux = np.uint64(x)
-                izbuf[uy, ux] = max(izbuf[uy, ux], np.float32(g0 + gx * x))
+                izbuf[ur, ux] = max(izbuf[ur, ux], np.float32(g0 + gx * x))
             continue
         for x in range(int(lo), int(hi) + 1):
             ux = np.uint64(x)
             iz = np.float32(g0 + gx * x)
-            if iz > izbuf[uy, ux]:
-                izbuf[uy, ux] = iz
+            if iz > izbuf[ur, ux]:
+                izbuf[ur, ux] = iz
                 inv = 1.0 / (g0 + gx * x)
                 fx = float(x)
                 pick = 0
@@ -437,11 +438,11 @@ def _bound(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, izbuf: np.ndarray, rb: np.ndarray) -> None:
+def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, y0: int, izbuf: np.ndarray, rb: np.ndarray) -> None:
     """
-    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti into izbuf, whose union fits CELL_ROWS x CELL_LANES.
+    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti (their union fits CELL_ROWS x CELL_LANES).
 
-    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the max and min of its edges' crossings
+    izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the max and min of its edges' crossings
     (the closed, crack-free test of _draw_z: x >= crossing is x >= ceil(crossing) for integer x), and takes
     max(izbuf, float32(g00 + gy * y + gx * x)): bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch.
     """
@@ -483,7 +484,7 @@ def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, izbuf: np.ndarray, r
     gx2 = t[q, 17]
     zero = np.float32(0.0)
     for r in range(yb - ya + 1):
-        uy = np.uint64(ya + r)
+        uy = np.uint64(ya - y0 + r)
         lo1 = rb[r]
         hi1 = rb[CELL_ROWS + r]
         lo2 = rb[2 * CELL_ROWS + r]
@@ -503,9 +504,9 @@ def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, izbuf: np.ndarray, r
 @njit(cache=True, nogil=True, error_model='numpy')
 def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
     """
-    Inverse-depth rows to output depth: uint16 mm (0 invalid, > 65535 mm invalid) or float metres (NaN).
+    A band's 1/Z rows to output depth rows y0..y1: uint16 mm (0 and > 65535 mm invalid) or float metres (NaN).
 
-    The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes; 1/0 = inf falls out of range.
+    izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes; 1/0 = inf falls out of range.
     Channel planes get NaN where no surface was drawn.
     """
     width = izbuf.shape[1]
@@ -516,21 +517,22 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
     top = np.float32(65536.0)
     for y in range(y0, y1 + 1):
         uy = np.uint64(y)
+        ur = np.uint64(y - y0)
         if out_mm:
             for x in range(width):
                 ux = np.uint64(x)
-                mm = thousand / izbuf[uy, ux] + half
+                mm = thousand / izbuf[ur, ux] + half
                 out[uy, ux] = np.uint16(np.int32(mm if (mm >= one) & (mm < top) else np.float32(0.0)))
         else:
             for x in range(width):
                 ux = np.uint64(x)
-                iz = izbuf[uy, ux]
+                iz = izbuf[ur, ux]
                 out[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
         if n_ch == 0:
             continue
         for x in range(width):
             ux = np.uint64(x)
-            if izbuf[uy, ux] <= 0.0:
+            if izbuf[ur, ux] <= 0.0:
                 for c in range(n_ch):
                     chan_out[c, uy, ux] = math.nan
 
@@ -554,7 +556,7 @@ def raster_zbuffer(
     discontinuity_ratio: float,
     band_rows: int,
     n_threads: int,
-    izbuf: np.ndarray,
+    band_izbuf: np.ndarray,
     chan_out: np.ndarray,
     out_mm: bool,
     out: np.ndarray,
@@ -566,11 +568,12 @@ def raster_zbuffer(
     cell with one invalid corner gives one triangle. A triangle whose vertex depths differ by more than
     ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). vals (C, Hs, Ws) float32 are the
     channels, nearest (C,) bool their interpolation. Without channels a cell's triangles are drawn together by
-    _draw_cell_z (the same pixels and values as _draw_z, in vector passes). Writes izbuf (H, W) float32 1/Z (0 = empty), chan_out
-    (C, H, W) float32 (NaN = empty) and out (H, W) uint16 mm or float32 m.
+    _draw_cell_z (the same pixels and values as _draw_z, in vector passes). Writes chan_out (C, H, W) float32
+    (NaN = empty) and out (H, W) uint16 mm or float32 m. band_izbuf (threads, >= band_rows, W) float32 is per-thread
+    scratch for one band's 1/Z (0 = empty): it stays in the core's cache instead of making a trip through memory.
     """
     hs, ws = u.shape
-    height, width = izbuf.shape
+    height, width = out.shape
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
@@ -578,12 +581,12 @@ def raster_zbuffer(
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
+        izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
         coef = np.empty((n_ch, 3))
         t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
         rb = np.empty(6 * CELL_ROWS)
-        for y in range(y0, y1 + 1):
-            izbuf[y, :] = 0.0
+        izbuf[: y1 - y0 + 1] = 0.0
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 or lo[j, blk] > y1:
@@ -662,7 +665,7 @@ def raster_zbuffer(
                         cya = min(ti[0, 2], ti[n_tri - 1, 2])
                         cyb = max(ti[0, 3], ti[n_tri - 1, 3])
                         if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
-                            _draw_cell_z(t, ti, n_tri, izbuf, rb)
+                            _draw_cell_z(t, ti, n_tri, y0, izbuf, rb)
                             continue
                     for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
                         ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
@@ -714,7 +717,7 @@ def raster_splat(
     vals: np.ndarray,
     band_rows: int,
     n_threads: int,
-    izbuf: np.ndarray,
+    band_izbuf: np.ndarray,
     chan_out: np.ndarray,
     out_mm: bool,
     out: np.ndarray,
@@ -722,10 +725,11 @@ def raster_splat(
     """
     One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register).
 
-    Channels (C, Hs, Ws) float32 are copied from the winning source pixel into chan_out (C, H, W).
+    Channels (C, Hs, Ws) float32 are copied from the winning source pixel into chan_out (C, H, W). band_izbuf as
+    for raster_zbuffer.
     """
     hs, ws = u.shape
-    height, width = izbuf.shape
+    height, width = out.shape
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
@@ -733,8 +737,8 @@ def raster_splat(
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
-        for y in range(y0, y1 + 1):
-            izbuf[y, :] = 0.0
+        izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
+        izbuf[: y1 - y0 + 1] = 0.0
         for j in range(hs):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:
@@ -750,8 +754,8 @@ def raster_splat(
                     x = int(fx)
                     y = int(fy)
                     iz = np.float32(1.0 / z[j, i])
-                    if iz > izbuf[y, x]:
-                        izbuf[y, x] = iz
+                    if iz > izbuf[y - y0, x]:
+                        izbuf[y - y0, x] = iz
                         for c in range(n_ch):
                             chan_out[c, y, x] = vals[c, j, i]
         _finish_rows(izbuf, y0, y1, out_mm, out, chan_out)

@@ -18,6 +18,7 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING, Any, Literal
 
+import numba
 import numpy as np
 
 from tmrp_ros.core import _raster
@@ -193,18 +194,22 @@ class Registration:
         self._u = np.empty((hs, ws))
         self._v = np.empty((hs, ws))
         self._z = np.empty((hs, ws))
-        self._band_rows, self._threads = band_rows_for(ht)
-        if method == 'tmrp':
-            self._zbuf = np.empty((0, 0), np.float32)
-            self._ids = np.empty((ht, wt), np.int32)
-        else:
-            self._zbuf = np.empty((ht, wt), np.float32)
-            self._ids = np.empty((0, 0), np.int32)
+        self._ids = np.empty((ht, wt) if method == 'tmrp' else (0, 0), np.int32)
+        self._tmrp_scratch: TmrpScratch | None = None
+        self._set_up_bands()
         self._planes = np.empty((0, ht, wt), np.float32)
         self._tmrp_out: NDArray[np.float64] | None = None
         if method == 'k4a':
             self._setup_k4a(sdk_calibration)
-        self._tmrp_scratch: TmrpScratch | None = None
+
+    def _set_up_bands(self) -> None:
+        """Row bands for numba's current thread count, and the per-thread band buffers of the z-buffer and splat."""
+        self._band_rows, self._threads = band_rows_for(self.target.height)
+        shape = (
+            (self._threads, self._band_rows, self.target.width) if self.method in ('zbuffer', 'splat') else (0, 0, 0)
+        )
+        self._zbuf = np.empty(shape, np.float32)
+        self._tmrp_scratch = None
 
     # ---------------------------------------------------------------- per frame
     def interpolation_of(self, name: str) -> Interpolation:
@@ -258,6 +263,8 @@ class Registration:
             InputError: wrong type, dtype or shape of depth or a channel.
         """
         depth_arr, chans = self._check_frame(depth, channels)
+        if numba.get_num_threads() != self._threads:  # the kernels index per-thread buffers by thread id
+            self._set_up_bands()
         if self.method == 'k4a':
             return self._register_k4a(depth_arr, chans)
         ht, wt = self.target.height, self.target.width

@@ -47,7 +47,7 @@ _TMRP_ACCUMULATE = 2
 
 
 # ---------------------------------------------------------------------------------------------------------- vertices
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, error_model='numpy')
 def compute_vertices(
     depth: np.ndarray,
     depth_scale: float,
@@ -81,38 +81,30 @@ def compute_vertices(
     counts = np.zeros(hs, np.int64)
     for j in prange(hs):
         n = 0
+        # branch-free (every pixel computed, invalid ones masked at the end), so the row loop vectorizes
         for i in range(ws):
             d = float(depth[j, i]) * depth_scale
             rx = rays[j, i, 0]
             ry = rays[j, i, 1]
-            ok = d > depth_min and d < depth_max and not math.isnan(rx)
-            if ok:
-                xs = rx * d
-                ys = ry * d
-                xt = rot[0, 0] * xs + rot[0, 1] * ys + rot[0, 2] * d + trans[0]
-                yt = rot[1, 0] * xs + rot[1, 1] * ys + rot[1, 2] * d + trans[1]
-                zt = rot[2, 0] * xs + rot[2, 1] * ys + rot[2, 2] * d + trans[2]
-                ok = zt > 1e-9
-                if ok:
-                    xn = xt / zt
-                    yn = yt / zt
-                    ok = xn * xn + yn * yn <= max_r2
-                    if ok:
-                        xd, yd = distort(xn, yn, model, k)
-                        uu = fx * xd + skew * yd + cx
-                        vv = fy * yd + cy
-                        # Snap rounding noise (< 1e-9 px) onto pixel centres: a vertex that should sit on a
-                        # centre (identity calibration, the image border) must not miss it by 1e-15 px.
-                        ru = math.floor(uu + 0.5)
-                        rv = math.floor(vv + 0.5)
-                        u_out[j, i] = ru if abs(uu - ru) < SNAP_PX else uu
-                        v_out[j, i] = rv if abs(vv - rv) < SNAP_PX else vv
-                        z_out[j, i] = zt
-                        n += 1
-            if not ok:
-                u_out[j, i] = math.nan
-                v_out[j, i] = math.nan
-                z_out[j, i] = math.nan
+            xs = rx * d
+            ys = ry * d
+            xt = rot[0, 0] * xs + rot[0, 1] * ys + rot[0, 2] * d + trans[0]
+            yt = rot[1, 0] * xs + rot[1, 1] * ys + rot[1, 2] * d + trans[1]
+            zt = rot[2, 0] * xs + rot[2, 1] * ys + rot[2, 2] * d + trans[2]
+            xn = xt / zt
+            yn = yt / zt
+            ok = (d > depth_min) & (d < depth_max) & (not math.isnan(rx)) & (zt > 1e-9) & (xn * xn + yn * yn <= max_r2)
+            xd, yd = distort(xn, yn, model, k)
+            uu = fx * xd + skew * yd + cx
+            vv = fy * yd + cy
+            # Snap rounding noise (< 1e-9 px) onto pixel centres: a vertex that should sit on a centre (identity
+            # calibration, the image border) must not miss it by 1e-15 px.
+            ru = math.floor(uu + 0.5)
+            rv = math.floor(vv + 0.5)
+            u_out[j, i] = (ru if abs(uu - ru) < SNAP_PX else uu) if ok else math.nan
+            v_out[j, i] = (rv if abs(vv - rv) < SNAP_PX else vv) if ok else math.nan
+            z_out[j, i] = zt if ok else math.nan
+            n += ok
         counts[j] = n
     return int(counts.sum())
 
@@ -442,9 +434,12 @@ def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, y0: int, izbuf: np.n
     """
     Draw the n_tri (1 or 2) depth-only triangles set up in t, ti (their union fits CELL_ROWS x CELL_LANES).
 
-    izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the max and min of its edges' crossings
-    (the closed, crack-free test of _draw_z: x >= crossing is x >= ceil(crossing) for integer x), and takes
-    max(izbuf, float32(g00 + gy * y + gx * x)): bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch.
+    izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with
+    lo <= x <= hi, lo and hi the max and min of its edges' crossings (the closed, crack-free test of _draw_z:
+    x >= crossing is x >= ceil(crossing) for integer x), and takes max(izbuf, float32(g00 + gy * y + gx * x)):
+    bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch. The bounds of all rows are computed in one
+    vectorized pass (half of CELL_ROWS when the cell is that low); each row is then one pass of CELL_LANES lanes
+    (a narrower pass measured slower: LLVM unrolls it instead of vectorizing it).
     """
     width = izbuf.shape[1]
     x0 = ti[0, 0]
@@ -460,7 +455,8 @@ def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, y0: int, izbuf: np.n
     # the second slot repeats the first, drawn nowhere, when there is one triangle
     bya = ti[q, 2] if n_tri == 2 else np.int64(1)
     byb = ti[q, 3] if n_tri == 2 else np.int64(0)
-    for r in range(CELL_ROWS):
+    n_rows = CELL_ROWS // 2 if yb - ya < CELL_ROWS // 2 else CELL_ROWS
+    for r in range(n_rows):
         y = ya + r
         fy = float(y)
         lo1 = float(ti[0, 0])

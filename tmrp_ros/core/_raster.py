@@ -691,17 +691,15 @@ def raster_zbuffer(
 
 @njit(cache=True, nogil=True, parallel=True)
 def gather_vertex_channel(vertex_id: np.ndarray, chan: np.ndarray, fill: float, out: np.ndarray) -> None:
-    """out[y, x] = chan.flat[vertex_id[y, x]], or fill where vertex_id < 0."""
+    """out[y, x] = chan[row, column] of the vertex code vertex_id[y, x] (see VCODE_SHIFT), or fill where it is < 0."""
     height, width = vertex_id.shape
-    ws = chan.shape[1]
     for y in prange(height):
         for x in range(width):
             t = vertex_id[y, x]
             if t < 0:
                 out[y, x] = fill
             else:
-                j = t // ws
-                out[y, x] = chan[j, t - j * ws]
+                out[y, x] = chan[t >> VCODE_SHIFT, t & VCODE_MASK]
 
 
 # ---------------------------------------------------------------------------------------------------------- splat
@@ -758,6 +756,19 @@ def raster_splat(
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP
+#: Source vertices are named by code (row << VCODE_SHIFT) | column inside the TMRP kernel (and in its best_vertex
+#: output): shifts and masks instead of the integer divisions a flat index needs, which cost more than the rest of a
+#: contribution.
+VCODE_SHIFT = 32
+VCODE_MASK = (1 << VCODE_SHIFT) - 1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _not_neighbours(a: int, b: int) -> bool:
+    """Whether vertex codes a and b lie outside each other's 3x3 raster neighbourhood."""
+    return abs((a >> VCODE_SHIFT) - (b >> VCODE_SHIFT)) > 1 or abs((a & VCODE_MASK) - (b & VCODE_MASK)) > 1
+
+
 #: Column tile width of the per-band "needs a second pass" map.
 _TILE = 16
 
@@ -805,8 +816,8 @@ def _tmrp_accumulate(
         best_w[r, x] = w
         best_idx[r, x] = dom
     if filter_mode != FILTER_NONE:
-        dj = dom // ws
-        di = dom - dj * ws
+        dj = dom >> VCODE_SHIFT
+        di = dom & VCODE_MASK
         box[0, r, x] = min(box[0, r, x], di)
         box[1, r, x] = max(box[1, r, x], di)
         box[2, r, x] = min(box[2, r, x], dj)
@@ -845,7 +856,7 @@ def _tmrp_triangle(
     dirty_cols: np.ndarray,
 ) -> None:
     """
-    Visit every pixel of one TMRP triangle (vertex flat indices ia, ib, ic).
+    Visit every pixel of one TMRP triangle (vertex codes ia, ib, ic, see VCODE_SHIFT).
 
     Phase 1 finds each pixel's reference (first min/max of V) and, in the same sweep, sums every contribution
     that is compatible with the reference so far; a pixel whose reference moves to a vertex whose window no longer
@@ -878,12 +889,12 @@ def _tmrp_triangle(
     m0 = d0x / d0y if k0 != 0 else 0.0
     m1 = d1x / d1y if k1 != 0 else 0.0
     m2 = d2x / d2y if k2 != 0 else 0.0
-    ja = ia // ws
-    jb = ib // ws
-    jc = ic // ws
-    iia = ia - ja * ws
-    iib = ib - jb * ws
-    iic = ic - jc * ws
+    ja = ia >> VCODE_SHIFT
+    jb = ib >> VCODE_SHIFT
+    jc = ic >> VCODE_SHIFT
+    iia = ia & VCODE_MASK
+    iib = ib & VCODE_MASK
+    iic = ic & VCODE_MASK
     va = vals[0, ja, iia]
     vb = vals[0, jb, iib]
     vc = vals[0, jc, iic]
@@ -920,9 +931,7 @@ def _tmrp_triangle(
             if filter_mode != FILTER_NONE:
                 if phase == _TMRP_ACCUMULATE:
                     ref = ref_idx[r, x]
-                    rj = ref // ws
-                    dj = dom // ws
-                    if abs(dj - rj) > 1 or abs((dom - dj * ws) - (ref - rj * ws)) > 1:
+                    if _not_neighbours(dom, ref):
                         continue
                 else:
                     cur = ref_idx[r, x]
@@ -936,8 +945,8 @@ def _tmrp_triangle(
                         ref_idx[r, x] = dom
                         if dirty[r, x]:
                             continue
-                        dj = dom // ws
-                        di = dom - dj * ws
+                        dj = dom >> VCODE_SHIFT
+                        di = dom & VCODE_MASK
                         if (
                             rejected[r, x]
                             or box[0, r, x] < di - 1
@@ -951,9 +960,7 @@ def _tmrp_triangle(
                     else:
                         if dirty[r, x]:
                             continue
-                        rj = cur // ws
-                        dj = dom // ws
-                        if abs(dj - rj) > 1 or abs((dom - dj * ws) - (cur - rj * ws)) > 1:
+                        if _not_neighbours(dom, cur):
                             rejected[r, x] = True
                             continue
             _tmrp_accumulate(
@@ -1022,7 +1029,7 @@ def _tmrp_band_pass(
                     jj = j + (c >> 1)
                     ii = i + (c & 1)
                     if not math.isnan(u[jj, ii]):
-                        idx[n] = jj * ws + ii
+                        idx[n] = (jj << VCODE_SHIFT) | ii
                         n += 1
                 if n < 3:
                     continue
@@ -1032,15 +1039,15 @@ def _tmrp_band_pass(
                     pa = idx[t]
                     pb = idx[(t + 1) % 4] if n == 4 else idx[1]
                     pc = idx[(t + 2) % 4] if n == 4 else idx[2]
-                    ja = pa // ws
-                    jb = pb // ws
-                    jc = pc // ws
-                    ax = u[ja, pa - ja * ws]
-                    ay = v[ja, pa - ja * ws]
-                    bx = u[jb, pb - jb * ws]
-                    by = v[jb, pb - jb * ws]
-                    cx = u[jc, pc - jc * ws]
-                    cy = v[jc, pc - jc * ws]
+                    ja, ia = pa >> VCODE_SHIFT, pa & VCODE_MASK
+                    jb, ib = pb >> VCODE_SHIFT, pb & VCODE_MASK
+                    jc, ic = pc >> VCODE_SHIFT, pc & VCODE_MASK
+                    ax = u[ja, ia]
+                    ay = v[ja, ia]
+                    bx = u[jb, ib]
+                    by = v[jb, ib]
+                    cx = u[jc, ic]
+                    cy = v[jc, ic]
                     if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
                         continue
                     _tmrp_triangle(
@@ -1102,8 +1109,9 @@ def raster_tmrp(
     The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
 
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
-    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int32 the
-    flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty).
+    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int64 the
+    source vertex code (see VCODE_SHIFT) of the dominant vertex of the heaviest surviving contribution (-1 where
+    empty).
     The ``s_*`` arrays are per-thread band scratch, (threads, [C or 4,] band_rows, W), allocated once by the caller.
     """
     height = out.shape[1]

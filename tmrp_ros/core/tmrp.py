@@ -79,13 +79,13 @@ class TmrpScratch:
         self.threads = threads
         self.arrays = (
             np.empty((t, r, w)),  # reference value
-            np.empty((t, r, w), np.int32),  # reference dominant vertex
+            np.empty((t, r, w), np.int64),  # reference dominant vertex (code, see _raster.VCODE_SHIFT)
             np.empty((t, r, w)),  # sum of weights
             np.empty((t, c, r, w)),  # sums of weighted values
             np.empty((t, c, r, w)),  # value of the first contribution
             np.empty((t, r, w), np.int32),  # contribution count
             np.empty((t, r, w)),  # heaviest weight
-            np.empty((t, r, w), np.int32),  # its dominant vertex
+            np.empty((t, r, w), np.int64),  # its dominant vertex (code)
             np.empty((t, 4, r, w), np.int32),  # box of summed dominant vertices
             np.empty((t, r, w), np.bool_),  # a contribution was rejected
             np.empty((t, r, w), np.bool_),  # needs the second pass
@@ -99,7 +99,7 @@ class TmrpScratch:
         vals: NDArray[np.float64],
         mode: int,
         out: NDArray[np.float64],
-        best_vertex: NDArray[np.int32],
+        best_vertex: NDArray[np.int64],
     ) -> None:
         """Run the kernel into out (C, H, W) and best_vertex (H, W)."""
         _raster.raster_tmrp(u, v, vals, mode, self.band_rows, self.threads, *self.arrays, out, best_vertex)
@@ -205,7 +205,7 @@ def tmrp(
     grid_u[flat[keep]] = xs[keep]
     grid_v[flat[keep]] = ys[keep]
     vals[0, flat[keep]] = vs[keep]
-    best = np.empty((height, width), np.int32)
+    best = np.empty((height, width), np.int64)
     scratch = TmrpScratch(width, 1, max(1, numba.get_num_threads()))
     scratch.run(
         grid_u.reshape(hr, wr),

@@ -691,15 +691,17 @@ def raster_zbuffer(
 
 @njit(cache=True, nogil=True, parallel=True)
 def gather_vertex_channel(vertex_id: np.ndarray, chan: np.ndarray, fill: float, out: np.ndarray) -> None:
-    """out[y, x] = chan[row, column] of the vertex code vertex_id[y, x] (see VCODE_SHIFT), or fill where it is < 0."""
+    """out[y, x] = chan.flat[vertex_id[y, x]], or fill where vertex_id < 0."""
     height, width = vertex_id.shape
+    ws = chan.shape[1]
     for y in prange(height):
         for x in range(width):
             t = vertex_id[y, x]
             if t < 0:
                 out[y, x] = fill
             else:
-                out[y, x] = chan[t >> VCODE_SHIFT, t & VCODE_MASK]
+                j = t // ws
+                out[y, x] = chan[j, t - j * ws]
 
 
 # ---------------------------------------------------------------------------------------------------------- splat
@@ -756,9 +758,9 @@ def raster_splat(
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP
-#: Source vertices are named by code (row << VCODE_SHIFT) | column inside the TMRP kernel (and in its best_vertex
-#: output): shifts and masks instead of the integer divisions a flat index needs, which cost more than the rest of a
-#: contribution.
+#: Source vertices are named by code (row << VCODE_SHIFT) | column inside the TMRP kernel: shifts and masks instead
+#: of the integer divisions a flat index needs per contribution. Its best_vertex output is a flat index again (int32,
+#: an image-sized array).
 VCODE_SHIFT = 32
 VCODE_MASK = (1 << VCODE_SHIFT) - 1
 
@@ -1109,11 +1111,11 @@ def raster_tmrp(
     The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
 
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
-    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int64 the
-    source vertex code (see VCODE_SHIFT) of the dominant vertex of the heaviest surviving contribution (-1 where
-    empty).
+    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int32 the
+    flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty).
     The ``s_*`` arrays are per-thread band scratch, (threads, [C or 4,] band_rows, W), allocated once by the caller.
     """
+    ws = u.shape[1]
     height = out.shape[1]
     width = out.shape[2]
     n_ch = vals.shape[0]
@@ -1212,7 +1214,8 @@ def raster_tmrp(
         for r in range(rows):
             for x in range(width):
                 n = count[r, x]
-                best_vertex[y0 + r, x] = best_idx[r, x]
+                code = best_idx[r, x]
+                best_vertex[y0 + r, x] = -1 if code < 0 else (code >> VCODE_SHIFT) * ws + (code & VCODE_MASK)
                 for c in range(n_ch):
                     if n == 0:
                         out[c, y0 + r, x] = math.nan

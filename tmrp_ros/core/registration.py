@@ -194,7 +194,7 @@ class Registration:
         self._u = np.empty((hs, ws))
         self._v = np.empty((hs, ws))
         self._z = np.empty((hs, ws))
-        self._ids = np.empty((ht, wt) if method == 'tmrp' else (0, 0), np.int64)  # vertex codes, see _raster
+        self._ids = np.empty((ht, wt) if method == 'tmrp' else (0, 0), np.int32)
         self._tmrp_scratch: TmrpScratch | None = None
         self._set_up_bands()
         self._planes = np.empty((0, ht, wt), np.float32)

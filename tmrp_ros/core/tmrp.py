@@ -99,7 +99,7 @@ class TmrpScratch:
         vals: NDArray[np.float64],
         mode: int,
         out: NDArray[np.float64],
-        best_vertex: NDArray[np.int64],
+        best_vertex: NDArray[np.int32],
     ) -> None:
         """Run the kernel into out (C, H, W) and best_vertex (H, W)."""
         _raster.raster_tmrp(u, v, vals, mode, self.band_rows, self.threads, *self.arrays, out, best_vertex)
@@ -205,7 +205,7 @@ def tmrp(
     grid_u[flat[keep]] = xs[keep]
     grid_v[flat[keep]] = ys[keep]
     vals[0, flat[keep]] = vs[keep]
-    best = np.empty((height, width), np.int64)
+    best = np.empty((height, width), np.int32)
     scratch = TmrpScratch(width, 1, max(1, numba.get_num_threads()))
     scratch.run(
         grid_u.reshape(hr, wr),

@@ -803,20 +803,21 @@ def _tmrp_accumulate(
     box: np.ndarray,
 ) -> None:
     """Add one contribution to a pixel's weighted sums (and widen the box of dominant vertices summed)."""
+    # branch-free (selects): whether a contribution is the first or the heaviest is data, not a pattern
     n = count[r, x]
+    first = n == 0
     sum_w[r, x] += w
     sum_v[0, r, x] += w * key
-    if n == 0:
-        single_v[0, r, x] = key
+    single_v[0, r, x] = key if first else single_v[0, r, x]
     for c in range(1, vals.shape[0]):
         val = la * vals[c, ja, iia] + lb * vals[c, jb, iib] + lc * vals[c, jc, iic]
         sum_v[c, r, x] += w * val
-        if n == 0:
-            single_v[c, r, x] = val
+        single_v[c, r, x] = val if first else single_v[c, r, x]
     count[r, x] = n + 1
-    if w > best_w[r, x]:
-        best_w[r, x] = w
-        best_idx[r, x] = dom
+    bw = best_w[r, x]
+    heavier = w > bw
+    best_w[r, x] = w if heavier else bw
+    best_idx[r, x] = dom if heavier else best_idx[r, x]
     if filter_mode != FILTER_NONE:
         dj = dom >> VCODE_SHIFT
         di = dom & VCODE_MASK

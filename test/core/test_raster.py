@@ -73,18 +73,20 @@ def test_depth_is_the_same_with_and_without_channels(source: tuple[int, int], ta
 
 @pytest.mark.parametrize('method', ['zbuffer', 'splat'])
 def test_result_does_not_depend_on_the_thread_count(method: str) -> None:
-    """Per-thread band buffers: a Registration built for two threads, then run on one (and back), gives one image."""
+    """Per-thread band buffers follow numba's thread count: built on one thread, run on all (and the reverse)."""
     src, dst, t = syn.camera_pair((160, 144), (640, 360))
     frame = syn.render_frame(src, t=0.3)
-    reg = Registration(src, dst, t, method)  # type: ignore[arg-type]
     threads = numba.get_num_threads()
-    both = reg.register(frame.depth_mm).depth
+    reg_all = Registration(src, dst, t, method)  # type: ignore[arg-type]
+    both = reg_all.register(frame.depth_mm).depth
     try:
         numba.set_num_threads(1)
-        one = reg.register(frame.depth_mm).depth
+        reg_one = Registration(src, dst, t, method)  # type: ignore[arg-type]
+        one = reg_one.register(frame.depth_mm).depth
+        all_on_one = reg_all.register(frame.depth_mm).depth
     finally:
         numba.set_num_threads(threads)
-    again = reg.register(frame.depth_mm).depth
+    one_on_all = reg_one.register(frame.depth_mm).depth
     assert (both > 0).mean() > 0.05  # the splat fills ~9 %, the z-buffer ~75 %
-    np.testing.assert_array_equal(both, one)
-    np.testing.assert_array_equal(both, again)
+    for depth in (one, all_on_one, one_on_all):
+        np.testing.assert_array_equal(both, depth)

@@ -83,7 +83,7 @@ def compute_vertices(
     counts = np.zeros(hs, np.int64)
     for j in prange(hs):
         n = 0
-        # branch-free (every pixel computed, invalid ones masked at the end), so the row loop vectorizes
+        # branch-free: every pixel computed, invalid ones masked at the end
         for i in range(ws):
             d = float(depth[j, i]) * depth_scale
             rx = rays[j, i, 0]
@@ -266,10 +266,10 @@ def _draw_z(
     """
     Draw one triangle (vertex flat indices ia, ib, ic) into the band's 1/Z buffer and the channel planes.
 
-    izbuf row 0 is target row y0; chan_out is indexed by target rows. 1/Z is affine in the image (perspective-correct depth), and so is c/Z for every channel c, so a linear channel
-    costs one multiply-add per written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex
-    with the largest perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed
-    edges.
+    izbuf row 0 is target row y0; chan_out is indexed by target rows. 1/Z is affine in the image
+    (perspective-correct depth), and so is c/Z for every channel c, so a linear channel costs one multiply-add per
+    written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex with the largest
+    perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed edges.
     """
     width = izbuf.shape[1]
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
@@ -357,7 +357,8 @@ CELL_LANES = 16
 CELL_ROWS = 16
 #: Per triangle slot of the cell scratch: for each edge e, [5e:5e+5] = origin x, origin y, dx/dy, left pad, right pad
 #: (the pads, 0 or -inf / +inf, make the crossing bound the left or the right end of the row interval); [15:18] =
-#: the 1/Z plane g00, gy, gx.
+#: the 1/Z plane g00, gy, gx. The integer slot (ti) holds x0, x1, ya, yb (the clipped bounding box) and the corner
+#: the triangle drops from its cell.
 _SLOT = 18
 
 
@@ -432,11 +433,13 @@ def _bound(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, y0: int, izbuf: np.ndarray, rb: np.ndarray) -> None:
+def _draw_cell_z(
+    t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, y0: int, izbuf: np.ndarray, rb: np.ndarray
+) -> None:
     """
-    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti (their union fits CELL_ROWS x CELL_LANES).
+    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti, whose union fits CELL_ROWS x CELL_LANES.
 
-    izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with
+    x0 is the union's first column and ya..yb its rows (the caller has them from its fit test). izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with
     lo <= x <= hi, lo and hi the max and min of its edges' crossings (the closed, crack-free test of _draw_z:
     x >= crossing is x >= ceil(crossing) for integer x), and takes max(izbuf, float32(g00 + gy * y + gx * x)):
     bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch. The bounds of all rows are computed in one
@@ -444,14 +447,7 @@ def _draw_cell_z(t: np.ndarray, ti: np.ndarray, n_tri: int, y0: int, izbuf: np.n
     (a narrower pass measured slower: LLVM unrolls it instead of vectorizing it).
     """
     width = izbuf.shape[1]
-    x0 = ti[0, 0]
-    ya = ti[0, 2]
-    yb = ti[0, 3]
     q = 1 if n_tri == 2 else 0
-    if n_tri == 2:
-        x0 = min(x0, ti[1, 0])
-        ya = min(ya, ti[1, 2])
-        yb = max(yb, ti[1, 3])
     xw = min(x0, width - CELL_LANES)
     fxw = float(xw)
     # the second slot repeats the first, drawn nowhere, when there is one triangle
@@ -504,8 +500,8 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
     """
     A band's 1/Z rows to output depth rows y0..y1: uint16 mm (0 and > 65535 mm invalid) or float metres (NaN).
 
-    izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes; 1/0 = inf falls out of range.
-    Channel planes get NaN where no surface was drawn.
+    izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
+    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn.
     """
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]
@@ -663,7 +659,7 @@ def raster_zbuffer(
                         cya = min(ti[0, 2], ti[n_tri - 1, 2])
                         cyb = max(ti[0, 3], ti[n_tri - 1, 3])
                         if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
-                            _draw_cell_z(t, ti, n_tri, y0, izbuf, rb)
+                            _draw_cell_z(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb)
                             continue
                     for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
                         ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
@@ -793,7 +789,6 @@ def _tmrp_accumulate(
     iib: int,
     jc: int,
     iic: int,
-    ws: int,
     filter_mode: int,
     vals: np.ndarray,
     sum_w: np.ndarray,
@@ -843,7 +838,6 @@ def _tmrp_triangle(
     cy: float,
     ic: int,
     vals: np.ndarray,
-    ws: int,
     y0: int,
     y1: int,
     width: int,
@@ -983,7 +977,6 @@ def _tmrp_triangle(
                 iib,
                 jc,
                 iic,
-                ws,
                 filter_mode,
                 vals,
                 sum_w,
@@ -1068,7 +1061,6 @@ def _tmrp_band_pass(
                         cy,
                         pc,
                         vals,
-                        ws,
                         y0,
                         y1,
                         width,

@@ -164,11 +164,11 @@ def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, floa
 
 @njit(cache=True, nogil=True, inline='always')
 def _bbox(
-    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, width: int, y0: int, y1: int
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, xa: int, xb: int, y0: int, y1: int
 ) -> tuple[int, int, int, int]:
-    """Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the image columns and the band rows."""
-    fx0 = max(math.ceil(min(ax, bx, cx)), 0.0)
-    fx1 = min(math.floor(max(ax, bx, cx)), width - 1.0)
+    """Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the columns xa..xb and the rows y0..y1."""
+    fx0 = max(math.ceil(min(ax, bx, cx)), float(xa))
+    fx1 = min(math.floor(max(ax, bx, cx)), float(xb))
     fy0 = max(math.ceil(min(ay, by, cy)), float(y0))
     fy1 = min(math.floor(max(ay, by, cy)), float(y1))
     if fx0 > fx1 or fy0 > fy1:
@@ -272,7 +272,7 @@ def _draw_z(
     perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed edges.
     """
     width = izbuf.shape[1]
-    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, 0, width - 1, y0, y1)
     if x0 > x1:
         return
     (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, iza, izb, izc,
@@ -403,7 +403,7 @@ def _setup_z(
     The same bounding box, canonical edges and 1/Z plane as _draw_z, so the pixels and values drawn are identical.
     Returns False when the triangle draws nothing (outside the band, degenerate).
     """
-    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, 0, width - 1, y0, y1)
     if x0 > x1:
         return False
     (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, _iza, _izb, _izc,
@@ -756,9 +756,44 @@ def raster_splat(
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP
-#: Source vertices are named by code (row << VCODE_SHIFT) | column inside the TMRP kernel: shifts and masks instead
-#: of the integer divisions a flat index needs per contribution. Its best_vertex output is a flat index again (int32,
-#: an image-sized array).
+#: TMRP works on tiles of TMRP_ROWS target rows by TMRP_TILE_COLS columns, each owned by one thread. It runs in two
+#: steps. The lane pass draws every cell's triangles together in vector lanes (one lane per target column, all of a
+#: cell's triangles per lane, in the reference's order) and sums *every* contribution: Σw, Σw·val per channel, the
+#: count, the first source cell and whether a second cell contributed, and, when asked, the heaviest
+#: contribution's dominant vertex. Where all contributions come from one cell, all their dominant vertices are
+#: corners of that cell, so every one of them lies in the 3x3 window of whichever is the reference: the min/max
+#: filter keeps them all and those sums are the result. The rest (pixels covered by more than one cell, about 1 %
+#: of the covered pixels: silhouettes, folds, edges through pixel centres) and pixels with a single contribution
+#: (whose value is that contribution's own, not w·val / w) are marked and re-done exactly by the scalar passes:
+#: first the reference (first min/max of V) of each marked pixel, then the sums of the contributions in its window.
+TMRP_ROWS = 32
+TMRP_TILE_COLS = 512
+#: The lane pass runs whole vectors of 4 lanes, so a tile row has this many spare columns.
+_LANE_PAD = 8
+_STRIDE = TMRP_TILE_COLS + _LANE_PAD
+#: Lane-pass state: float64 planes of TMRP_ROWS x _STRIDE in one per-thread buffer. One buffer at fixed plane
+#: offsets, so the compiler sees that the planes never overlap and vectorizes the lane loops without run-time alias
+#: checks (separate arrays defeat it). Planes: Σw, count, first cell (-1 none, -2 a second cell contributed),
+#: heaviest weight, its dominant vertex (flat source index), then Σw·val of each channel.
+LANE_PLANE = TMRP_ROWS * _STRIDE
+_F_SW = 0
+_F_N = 1
+_F_CELL = 2
+_F_BW = 3
+_F_BV = 4
+LANE_FIELDS = 5
+#: Per triangle slot of the lane pass' scratch: [0:15] the edges as row bounds (see _store_edge), [15:18] the edge
+#: signs, [18:21] dx, [21:24] origin y, [24:27] dy * origin x, [27] 1 / area (the row coefficients of the
+#: barycentrics, exactly as the scalar pass computes them), [28:31] their x coefficients, [31:34] the corners' flat
+#: source indices, then 3 values (at a, b, c) per channel.
+_TSLOT = 34
+#: Row scratch of the lane pass: per slot, lo, hi (lane units), and the three barycentric row offsets.
+_RB = 5
+#: Column granularity of the per-tile map of marked pixels.
+DIRTY_COLS = 16
+
+#: Source vertices are named by code (row << VCODE_SHIFT) | column in the scalar passes: shifts and masks instead
+#: of the integer divisions a flat index needs per contribution. best_vertex is a flat index again (int32).
 VCODE_SHIFT = 32
 VCODE_MASK = (1 << VCODE_SHIFT) - 1
 
@@ -769,8 +804,267 @@ def _not_neighbours(a: int, b: int) -> bool:
     return abs((a >> VCODE_SHIFT) - (b >> VCODE_SHIFT)) > 1 or abs((a & VCODE_MASK) - (b & VCODE_MASK)) > 1
 
 
-#: Column tile width of the per-band "needs a second pass" map.
-_TILE = 16
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_edges(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float
+) -> tuple[
+    bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+    float,
+]:  # fmt: skip
+    """
+    Canonical edges (see _edge_setup) of a TMRP triangle with signs normalised to a positive area, and 1 / area.
+
+    Returns (ok, o0x, o0y, d0x, d0y, s0, o1x, ..., s2, inv); ok is False for a degenerate triangle (the reference
+    would poison its pixels with 0/0).
+    """
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
+    ok = area != 0.0 and math.isfinite(area)
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    inv = 1.0 / area if ok else 0.0
+    return ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, inv
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_setup(
+    ax: float,
+    ay: float,
+    ja: int,
+    ia: int,
+    bx: float,
+    by: float,
+    jb: int,
+    ib: int,
+    cx: float,
+    cy: float,
+    jc: int,
+    ic: int,
+    vals: np.ndarray,
+    xa: int,
+    xb: int,
+    y0: int,
+    y1: int,
+    t: np.ndarray,
+    ti: np.ndarray,
+    slot: int,
+) -> bool:
+    """
+    Set up one triangle (corners at source (row, column) (ja, ia), ...) in lane-pass slot ``slot``.
+
+    Returns False when it draws nothing in columns xa..xb, rows y0..y1 (outside, or degenerate).
+    """
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, xa, xb, y0, y1)
+    if x0 > x1:
+        return False
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2,
+     inv) = _tmrp_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
+    if not ok:
+        return False
+    _store_edge(t, slot, 0, _edge_bound(s0, d0y), o0x, o0y, d0x, d0y)
+    _store_edge(t, slot, 5, _edge_bound(s1, d1y), o1x, o1y, d1x, d1y)
+    _store_edge(t, slot, 10, _edge_bound(s2, d2y), o2x, o2y, d2x, d2y)
+    t[slot, 15] = s0
+    t[slot, 16] = s1
+    t[slot, 17] = s2
+    t[slot, 18] = d0x
+    t[slot, 19] = d1x
+    t[slot, 20] = d2x
+    t[slot, 21] = o0y
+    t[slot, 22] = o1y
+    t[slot, 23] = o2y
+    t[slot, 24] = d0y * o0x
+    t[slot, 25] = d1y * o1x
+    t[slot, 26] = d2y * o2x
+    t[slot, 27] = inv
+    t[slot, 28] = -s0 * d0y * inv
+    t[slot, 29] = -s1 * d1y * inv
+    t[slot, 30] = -s2 * d2y * inv
+    ws = vals.shape[2]
+    t[slot, 31] = float(ja * ws + ia)
+    t[slot, 32] = float(jb * ws + ib)
+    t[slot, 33] = float(jc * ws + ic)
+    for c in range(vals.shape[0]):
+        t[slot, _TSLOT + 3 * c] = vals[c, ja, ia]
+        t[slot, _TSLOT + 3 * c + 1] = vals[c, jb, ib]
+        t[slot, _TSLOT + 3 * c + 2] = vals[c, jc, ic]
+    ti[slot, 0] = x0
+    ti[slot, 1] = x1
+    ti[slot, 2] = ya
+    ti[slot, 3] = yb
+    return True
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane(
+    fk: float, fx: float, lo: float, hi: float, ca: float, ba: float, cb: float, bb: float, cc: float, bc: float
+) -> tuple[bool, float, float, float, float]:
+    """One lane of one triangle: (inside, la, lb, lc, w = max lambda) at column fx (lane fk of the row)."""
+    la = ca + ba * fx
+    lb = cb + bb * fx
+    lc = cc + bc * fx
+    return (fk >= lo) & (fk <= hi), la, lb, lc, max(la, lb, lc)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_sum(ins: bool, w: float, val: float, sw: float, sv: float, n: float) -> tuple[float, float, float]:
+    """Add one lane's contribution (when inside) to Σw, Σw·val and the count."""
+    return sw + (w if ins else 0.0), sv + (w * val if ins else 0.0), n + (1.0 if ins else 0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_best(
+    ins: bool, la: float, lb: float, lc: float, fa: float, fb: float, fc: float, bw: float, bv: float
+) -> tuple[float, float]:
+    """Keep the heaviest contribution (first of equals) and its dominant vertex (ties to the higher corner)."""
+    w = la
+    d = fa
+    w, d = (lb, fb) if lb >= w else (w, d)
+    w, d = (lc, fc) if lc >= w else (w, d)
+    heavier = ins & (w > bw)
+    return (w if heavier else bw), (d if heavier else bv)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _tmrp_cell(
+    t: np.ndarray,
+    ti: np.ndarray,
+    n_tri: int,
+    x0: int,
+    x1: int,
+    ya: int,
+    yb: int,
+    y0: int,
+    xt0: int,
+    cell: float,
+    n_ch: int,
+    track_best: bool,
+    st: np.ndarray,
+    rb: np.ndarray,
+) -> None:
+    """
+    The lane pass of one cell: its n_tri (1-4) triangles set up in t, ti, over its union x0..x1, ya..yb.
+
+    st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0), rb
+    (TMRP_ROWS * 4 * _RB,) float64 row scratch. Row y of a triangle covers the integer x with lo <= x <= hi, lo and
+    hi its edges' crossings (the closed, crack-free test of the scalar pass), and at x the barycentrics are
+    la = ca(y) + ba * x, ... with the scalar pass' operations, so the sums are bit for bit the scalar pass' sums.
+    Unused slots (n_tri < 4) cover nothing.
+    """
+    fx0 = float(x0)
+    n_lanes = ((x1 - x0) // 4 + 1) * 4
+    for r in range(yb - ya + 1):
+        fy = float(ya + r)
+        for s in range(4):
+            q = (r * 4 + s) * _RB
+            if s >= n_tri or fy < ti[s, 2] or fy > ti[s, 3]:
+                rb[q] = np.inf
+                rb[q + 1] = -np.inf
+                rb[q + 2] = 0.0
+                rb[q + 3] = 0.0
+                rb[q + 4] = 0.0
+                continue
+            lo, hi = _bound(t[s, 0], t[s, 1], t[s, 2], t[s, 3], t[s, 4], fy, float(ti[s, 0]), float(ti[s, 1]))
+            lo, hi = _bound(t[s, 5], t[s, 6], t[s, 7], t[s, 8], t[s, 9], fy, lo, hi)
+            lo, hi = _bound(t[s, 10], t[s, 11], t[s, 12], t[s, 13], t[s, 14], fy, lo, hi)
+            inv = t[s, 27]
+            rb[q] = lo - fx0
+            rb[q + 1] = hi - fx0
+            rb[q + 2] = t[s, 15] * (t[s, 18] * (fy - t[s, 21]) + t[s, 24]) * inv
+            rb[q + 3] = t[s, 16] * (t[s, 19] * (fy - t[s, 22]) + t[s, 25]) * inv
+            rb[q + 4] = t[s, 17] * (t[s, 20] * (fy - t[s, 23]) + t[s, 26]) * inv
+    if n_tri < 4:
+        for s in range(n_tri, 4):
+            for k in range(_TSLOT + 3 * n_ch):
+                t[s, k] = 0.0
+    ba0, bb0, bc0 = t[0, 28], t[0, 29], t[0, 30]
+    ba1, bb1, bc1 = t[1, 28], t[1, 29], t[1, 30]
+    ba2, bb2, bc2 = t[2, 28], t[2, 29], t[2, 30]
+    ba3, bb3, bc3 = t[3, 28], t[3, 29], t[3, 30]
+    for c in range(n_ch):
+        q = _TSLOT + 3 * c
+        va0, vb0, vc0 = t[0, q], t[0, q + 1], t[0, q + 2]
+        va1, vb1, vc1 = t[1, q], t[1, q + 1], t[1, q + 2]
+        va2, vb2, vc2 = t[2, q], t[2, q + 1], t[2, q + 2]
+        va3, vb3, vc3 = t[3, q], t[3, q + 1], t[3, q + 2]
+        sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
+        for r in range(yb - ya + 1):
+            g = r * 4 * _RB
+            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+            if c == 0:
+                # channel 0 (V) also keeps Σw, the count and the cells
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    sw = st[p]
+                    n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                    sv = st[sv_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    sw, sv, n = _lane_sum(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, n)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    sw, sv, n = _lane_sum(i1, w, la * va1 + lb * vb1 + lc * vc1, sw, sv, n)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    sw, sv, n = _lane_sum(i2, w, la * va2 + lb * vb2 + lc * vc2, sw, sv, n)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    sw, sv, n = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, n)
+                    fc = st[np.uint64(_F_CELL * LANE_PLANE) + p]
+                    seen = (fc == cell) | (fc == -1.0)
+                    fc = (cell if seen else -2.0) if i0 | i1 | i2 | i3 else fc
+                    st[p] = sw
+                    st[np.uint64(_F_N * LANE_PLANE) + p] = n
+                    st[np.uint64(_F_CELL * LANE_PLANE) + p] = fc
+                    st[sv_at + p] = sv
+            else:
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    sv = st[sv_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    _, sv, _ = _lane_sum(i0, w, la * va0 + lb * vb0 + lc * vc0, 0.0, sv, 0.0)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    _, sv, _ = _lane_sum(i1, w, la * va1 + lb * vb1 + lc * vc1, 0.0, sv, 0.0)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    _, sv, _ = _lane_sum(i2, w, la * va2 + lb * vb2 + lc * vc2, 0.0, sv, 0.0)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    _, sv, _ = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, 0.0, sv, 0.0)
+                    st[sv_at + p] = sv
+    if not track_best:
+        return
+    fa0, fb0, fc0 = t[0, 31], t[0, 32], t[0, 33]
+    fa1, fb1, fc1 = t[1, 31], t[1, 32], t[1, 33]
+    fa2, fb2, fc2 = t[2, 31], t[2, 32], t[2, 33]
+    fa3, fb3, fc3 = t[3, 31], t[3, 32], t[3, 33]
+    for r in range(yb - ya + 1):
+        g = r * 4 * _RB
+        lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+        lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+        lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+        lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+        base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+        for k in range(n_lanes):
+            fk = float(k)
+            fx = fx0 + fk
+            p = base + np.uint64(k)
+            bw = st[np.uint64(_F_BW * LANE_PLANE) + p]
+            bv = st[np.uint64(_F_BV * LANE_PLANE) + p]
+            i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+            bw, bv = _lane_best(i0, la, lb, lc, fa0, fb0, fc0, bw, bv)
+            i1, la, lb, lc, _ = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+            bw, bv = _lane_best(i1, la, lb, lc, fa1, fb1, fc1, bw, bv)
+            i2, la, lb, lc, _ = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+            bw, bv = _lane_best(i2, la, lb, lc, fa2, fb2, fc2, bw, bv)
+            i3, la, lb, lc, _ = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+            bw, bv = _lane_best(i3, la, lb, lc, fa3, fb3, fc3, bw, bv)
+            st[np.uint64(_F_BW * LANE_PLANE) + p] = bw
+            st[np.uint64(_F_BV * LANE_PLANE) + p] = bv
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -789,7 +1083,6 @@ def _tmrp_accumulate(
     iib: int,
     jc: int,
     iic: int,
-    filter_mode: int,
     vals: np.ndarray,
     sum_w: np.ndarray,
     sum_v: np.ndarray,
@@ -797,9 +1090,8 @@ def _tmrp_accumulate(
     count: np.ndarray,
     best_w: np.ndarray,
     best_idx: np.ndarray,
-    box: np.ndarray,
 ) -> None:
-    """Add one contribution to a pixel's weighted sums (and widen the box of dominant vertices summed)."""
+    """Add one contribution to a marked pixel's weighted sums (scalar pass)."""
     # branch-free (selects): whether a contribution is the first or the heaviest is data, not a pattern
     n = count[r, x]
     first = n == 0
@@ -815,13 +1107,20 @@ def _tmrp_accumulate(
     heavier = w > bw
     best_w[r, x] = w if heavier else bw
     best_idx[r, x] = dom if heavier else best_idx[r, x]
-    if filter_mode != FILTER_NONE:
-        dj = dom >> VCODE_SHIFT
-        di = dom & VCODE_MASK
-        box[0, r, x] = min(box[0, r, x], di)
-        box[1, r, x] = max(box[1, r, x], di)
-        box[2, r, x] = min(box[2, r, x], dj)
-        box[3, r, x] = max(box[3, r, x], dj)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _any_marked(dirty_cols: np.ndarray, xa: float, xb: float, xt0: int, xt1: int) -> bool:
+    """Whether any column group of the tile (xt0..xt1) between columns xa and xb holds a marked pixel."""
+    if not (xa <= xb):  # NaN: no range known
+        xa = float(xt0)
+        xb = float(xt1)
+    qa = max(0, int(max(xa, float(xt0))) - xt0) // DIRTY_COLS
+    qb = (min(int(min(xb, float(xt1))), xt1) - xt0) // DIRTY_COLS
+    found = False
+    for q in range(qa, qb + 1):
+        found |= dirty_cols[q]
+    return found
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -840,7 +1139,8 @@ def _tmrp_triangle(
     vals: np.ndarray,
     y0: int,
     y1: int,
-    width: int,
+    xt0: int,
+    xt1: int,
     ref_val: np.ndarray,
     ref_idx: np.ndarray,
     sum_w: np.ndarray,
@@ -849,39 +1149,23 @@ def _tmrp_triangle(
     count: np.ndarray,
     best_w: np.ndarray,
     best_idx: np.ndarray,
-    box: np.ndarray,
-    rejected: np.ndarray,
     dirty: np.ndarray,
     dirty_cols: np.ndarray,
 ) -> None:
     """
-    Visit every pixel of one TMRP triangle (vertex codes ia, ib, ic, see VCODE_SHIFT).
+    Visit the marked pixels of one TMRP triangle (vertex codes ia, ib, ic, see VCODE_SHIFT) in tile y0..y1, xt0..xt1.
 
-    Phase 1 finds each pixel's reference (first min/max of V) and, in the same sweep, sums every contribution
-    that is compatible with the reference so far; a pixel whose reference moves to a vertex whose window no longer
-    covers what was summed, or that rejected a contribution before its reference moved, is marked dirty. Phase 2
-    re-sums only dirty pixels, against their final reference. The result is the reference's two-pass result.
+    Phase _TMRP_REFERENCE finds each marked pixel's reference: the dominant vertex of its first min (max) of V.
+    Phase _TMRP_ACCUMULATE sums the contributions whose dominant vertex lies in the reference's 3x3 window (all of
+    them without a filter). Scratch arrays are indexed by tile row and tile column.
     """
-    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, width, y0, y1)
-    if x0 > x1:
+    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, xt0, xt1, y0, y1)
+    if x0 > x1 or not _any_marked(dirty_cols, float(x0), float(x1), xt0, xt1):
         return
-    if phase == _TMRP_ACCUMULATE:
-        any_dirty = False
-        for t in range(x0 // _TILE, x1 // _TILE + 1):
-            if dirty_cols[t]:
-                any_dirty = True
-                break
-        if not any_dirty:
-            return
-    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
-    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
-    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
-    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
-    if area == 0.0 or not math.isfinite(area):
-        return  # degenerate: the reference would poison these pixels with 0/0
-    if area < 0.0:
-        s0, s1, s2, area = -s0, -s1, -s2, -area
-    inv = 1.0 / area
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2,
+     inv) = _tmrp_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
+    if not ok:
+        return
     k0 = _edge_bound(s0, d0y)
     k1 = _edge_bound(s1, d1y)
     k2 = _edge_bound(s2, d2y)
@@ -912,7 +1196,8 @@ def _tmrp_triangle(
         cb = s1 * (d1x * (fy - o1y) + d1y * o1x) * inv
         cc = s2 * (d2x * (fy - o2y) + d2y * o2x) * inv
         for x in range(int(lo), int(hi) + 1):
-            if phase == _TMRP_ACCUMULATE and not dirty[r, x]:
+            xl = x - xt0
+            if not dirty[r, xl]:
                 continue
             la = ca + ba * x
             lb = cb + bb * x
@@ -927,70 +1212,56 @@ def _tmrp_triangle(
                 dom = ic
                 w = lc
             key = la * va + lb * vb + lc * vc
-            if filter_mode != FILTER_NONE:
-                if phase == _TMRP_ACCUMULATE:
-                    ref = ref_idx[r, x]
-                    if _not_neighbours(dom, ref):
-                        continue
-                else:
-                    cur = ref_idx[r, x]
-                    if cur < 0:
-                        ref_val[r, x] = key
-                        ref_idx[r, x] = dom
-                    elif (filter_mode == FILTER_MIN and key < ref_val[r, x]) or (
-                        filter_mode == FILTER_MAX and key > ref_val[r, x]
-                    ):
-                        ref_val[r, x] = key
-                        ref_idx[r, x] = dom
-                        if dirty[r, x]:
-                            continue
-                        dj = dom >> VCODE_SHIFT
-                        di = dom & VCODE_MASK
-                        if (
-                            rejected[r, x]
-                            or box[0, r, x] < di - 1
-                            or box[1, r, x] > di + 1
-                            or box[2, r, x] < dj - 1
-                            or box[3, r, x] > dj + 1
-                        ):
-                            dirty[r, x] = True
-                            dirty_cols[x // _TILE] = True
-                            continue
-                    else:
-                        if dirty[r, x]:
-                            continue
-                        if _not_neighbours(dom, cur):
-                            rejected[r, x] = True
-                            continue
+            if phase == _TMRP_REFERENCE:
+                cur = ref_idx[r, xl]
+                if (
+                    cur < 0
+                    or (filter_mode == FILTER_MIN and key < ref_val[r, xl])
+                    or (filter_mode == FILTER_MAX and key > ref_val[r, xl])
+                ):
+                    ref_val[r, xl] = key
+                    ref_idx[r, xl] = dom
+                continue
+            if filter_mode != FILTER_NONE and _not_neighbours(dom, ref_idx[r, xl]):
+                continue
             _tmrp_accumulate(
-                r,
-                x,
-                w,
-                dom,
-                key,
-                la,
-                lb,
-                lc,
-                ja,
-                iia,
-                jb,
-                iib,
-                jc,
-                iic,
-                filter_mode,
-                vals,
-                sum_w,
-                sum_v,
-                single_v,
-                count,
-                best_w,
-                best_idx,
-                box,
-            )
+                r, xl, w, dom, key, la, lb, lc, ja, iia, jb, iib, jc, iic, vals, sum_w, sum_v, single_v, count,
+                best_w, best_idx,
+            )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _valid_corners(u: np.ndarray, j: int, i: int, idx: np.ndarray) -> tuple[int, float, float]:
+    """Codes of cell (i, j)'s valid corners in corner order into idx; returns (how many, their min u, max u)."""
+    n = 0
+    cu0 = np.inf
+    cu1 = -np.inf
+    for c in range(4):
+        jj = j + (c >> 1)
+        ii = i + (c & 1)
+        uu = u[jj, ii]
+        if not math.isnan(uu):
+            idx[n] = (jj << VCODE_SHIFT) | ii
+            n += 1
+            cu0 = min(cu0, uu)
+            cu1 = max(cu1, uu)
+    return n, cu0, cu1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_corners(idx: np.ndarray, n: int, t: int) -> tuple[int, int, int]:
+    """
+    Corner codes of a cell's triangle t: the reference's triangles and corner order.
+
+    3 valid corners: the one triangle of them in order; 4: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR).
+    """
+    if n == 4:
+        return idx[t], idx[(t + 1) % 4], idx[(t + 2) % 4]
+    return idx[0], idx[1], idx[2]
 
 
 @njit(cache=True, nogil=True)
-def _tmrp_band_pass(
+def _tmrp_scalar_pass(
     phase: int,
     filter_mode: int,
     u: np.ndarray,
@@ -998,9 +1269,12 @@ def _tmrp_band_pass(
     vals: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
+    ulo: np.ndarray,
+    uhi: np.ndarray,
     y0: int,
     y1: int,
-    width: int,
+    xt0: int,
+    xt1: int,
     ref_val: np.ndarray,
     ref_idx: np.ndarray,
     sum_w: np.ndarray,
@@ -1009,74 +1283,88 @@ def _tmrp_band_pass(
     count: np.ndarray,
     best_w: np.ndarray,
     best_idx: np.ndarray,
-    box: np.ndarray,
-    rejected: np.ndarray,
     dirty: np.ndarray,
     dirty_cols: np.ndarray,
 ) -> None:
-    """All cells of the source raster in row-major order, the reference's triangle order within each cell."""
+    """All cells reaching the tile in row-major order, the reference's triangle order within each cell."""
     hs, ws = u.shape
     idx = np.empty(4, np.int64)
     for j in range(hs - 1):
         for blk in range(lo.shape[1]):
-            if hi[j, blk] < y0 or lo[j, blk] > y1:
+            if hi[j, blk] < y0 or lo[j, blk] > y1 or uhi[j, blk] < xt0 or ulo[j, blk] > xt1:
+                continue
+            if not _any_marked(dirty_cols, ulo[j, blk], uhi[j, blk], xt0, xt1):
                 continue
             for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
-                n = 0
-                for c in range(4):
-                    jj = j + (c >> 1)
-                    ii = i + (c & 1)
-                    if not math.isnan(u[jj, ii]):
-                        idx[n] = (jj << VCODE_SHIFT) | ii
-                        n += 1
-                if n < 3:
+                n, cu0, cu1 = _valid_corners(u, j, i, idx)
+                if n < 3 or cu1 < xt0 or cu0 > xt1 or not _any_marked(dirty_cols, cu0, cu1, xt0, xt1):
                     continue
-                n_tri = 1 if n == 3 else 4
-                for t in range(n_tri):
-                    # 3 valid: the valid corners in order; 4 valid: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR)
-                    pa = idx[t]
-                    pb = idx[(t + 1) % 4] if n == 4 else idx[1]
-                    pc = idx[(t + 2) % 4] if n == 4 else idx[2]
+                for t in range(1 if n == 3 else 4):
+                    pa, pb, pc = _tmrp_corners(idx, n, t)
                     ja, ia = pa >> VCODE_SHIFT, pa & VCODE_MASK
                     jb, ib = pb >> VCODE_SHIFT, pb & VCODE_MASK
                     jc, ic = pc >> VCODE_SHIFT, pc & VCODE_MASK
-                    ax = u[ja, ia]
-                    ay = v[ja, ia]
-                    bx = u[jb, ib]
-                    by = v[jb, ib]
-                    cx = u[jc, ic]
-                    cy = v[jc, ic]
-                    if max(ay, by, cy) < y0 or min(ay, by, cy) > y1:
-                        continue
                     _tmrp_triangle(
-                        phase,
-                        filter_mode,
-                        ax,
-                        ay,
-                        pa,
-                        bx,
-                        by,
-                        pb,
-                        cx,
-                        cy,
-                        pc,
-                        vals,
-                        y0,
-                        y1,
-                        width,
-                        ref_val,
-                        ref_idx,
-                        sum_w,
-                        sum_v,
-                        single_v,
-                        count,
-                        best_w,
-                        best_idx,
-                        box,
-                        rejected,
-                        dirty,
-                        dirty_cols,
-                    )
+                        phase, filter_mode, u[ja, ia], v[ja, ia], pa, u[jb, ib], v[jb, ib], pb, u[jc, ic],
+                        v[jc, ic], pc, vals, y0, y1, xt0, xt1, ref_val, ref_idx, sum_w, sum_v, single_v, count,
+                        best_w, best_idx, dirty, dirty_cols,
+                    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True)
+def _tmrp_lane_pass(
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    ulo: np.ndarray,
+    uhi: np.ndarray,
+    y0: int,
+    y1: int,
+    xt0: int,
+    xt1: int,
+    track_best: bool,
+    st: np.ndarray,
+) -> None:
+    """The lane pass (see TMRP_ROWS) of every cell reaching the tile, in row-major order."""
+    hs, ws = u.shape
+    n_ch = vals.shape[0]
+    t = np.empty((4, _TSLOT + 3 * n_ch))
+    ti = np.empty((4, 4), np.int64)
+    rb = np.empty(TMRP_ROWS * 4 * _RB)
+    idx = np.empty(4, np.int64)
+    for j in range(hs - 1):
+        for blk in range(lo.shape[1]):
+            if hi[j, blk] < y0 or lo[j, blk] > y1 or uhi[j, blk] < xt0 or ulo[j, blk] > xt1:
+                continue
+            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+                n, cu0, cu1 = _valid_corners(u, j, i, idx)
+                if n < 3 or cu1 < xt0 or cu0 > xt1:
+                    continue
+                n_tri = 0
+                for tr in range(1 if n == 3 else 4):
+                    pa, pb, pc = _tmrp_corners(idx, n, tr)
+                    ja, ia = pa >> VCODE_SHIFT, pa & VCODE_MASK
+                    jb, ib = pb >> VCODE_SHIFT, pb & VCODE_MASK
+                    jc, ic = pc >> VCODE_SHIFT, pc & VCODE_MASK
+                    if _tmrp_setup(
+                        u[ja, ia], v[ja, ia], ja, ia, u[jb, ib], v[jb, ib], jb, ib, u[jc, ic], v[jc, ic], jc, ic,
+                        vals, xt0, xt1, y0, y1, t, ti, n_tri,
+                    ):  # fmt: skip
+                        n_tri += 1
+                if n_tri == 0:
+                    continue
+                x0 = ti[0, 0]
+                x1 = ti[0, 1]
+                ya = ti[0, 2]
+                yb = ti[0, 3]
+                for s in range(1, n_tri):
+                    x0 = min(x0, ti[s, 0])
+                    x1 = max(x1, ti[s, 1])
+                    ya = min(ya, ti[s, 2])
+                    yb = max(yb, ti[s, 3])
+                _tmrp_cell(t, ti, n_tri, x0, x1, ya, yb, y0, xt0, float(j * ws + i), n_ch, track_best, st, rb)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1085,8 +1373,8 @@ def raster_tmrp(
     v: np.ndarray,
     vals: np.ndarray,
     filter_mode: int,
-    band_rows: int,
     n_threads: int,
+    s_state: np.ndarray,
     s_ref_val: np.ndarray,
     s_ref_idx: np.ndarray,
     s_sum_w: np.ndarray,
@@ -1095,8 +1383,6 @@ def raster_tmrp(
     s_count: np.ndarray,
     s_best_w: np.ndarray,
     s_best_idx: np.ndarray,
-    s_box: np.ndarray,
-    s_rejected: np.ndarray,
     s_dirty: np.ndarray,
     s_dirty_cols: np.ndarray,
     out: np.ndarray,
@@ -1106,118 +1392,178 @@ def raster_tmrp(
     The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
 
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
-    contributions. out (C, H, W) float64 gets NaN where no contribution survives; best_vertex (H, W) int32 the
-    flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty).
-    The ``s_*`` arrays are per-thread band scratch, (threads, [C or 4,] band_rows, W), allocated once by the caller.
+    contributions. out (C, H, W) float64 gets NaN where no contribution survives. best_vertex (H, W) int32 gets
+    the flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty), or is
+    (0, 0) and then not tracked. The ``s_*`` arrays are per-thread tile scratch allocated once by the caller:
+    s_state (threads, (LANE_FIELDS + C) * LANE_PLANE) float64, the others (threads, [C,] TMRP_ROWS, TMRP_TILE_COLS) and
+    s_dirty_cols (threads, TMRP_TILE_COLS // DIRTY_COLS).
     """
     ws = u.shape[1]
     height = out.shape[1]
     width = out.shape[2]
     n_ch = vals.shape[0]
+    track_best = best_vertex.shape[0] > 0
     lo, hi = _block_ranges(v, 2)
-    n_bands = (height + band_rows - 1) // band_rows
-    for b in prange(n_bands):
+    ulo, uhi = _block_ranges(u, 2)
+    n_bands = (height + TMRP_ROWS - 1) // TMRP_ROWS
+    n_tiles = (width + TMRP_TILE_COLS - 1) // TMRP_TILE_COLS
+    for item in prange(n_bands * n_tiles):
         tid = numba.get_thread_id()  # type: ignore[attr-defined]
-        band = _band_of(np.int64(b), n_bands, n_threads)
-        y0 = np.int64(band * band_rows)
-        y1 = np.int64(min(height, y0 + band_rows) - 1)
+        band = _band_of(np.int64(item // n_tiles), n_bands, n_threads)
+        y0 = np.int64(band * TMRP_ROWS)
+        y1 = np.int64(min(height, y0 + TMRP_ROWS) - 1)
+        xt0 = np.int64((item % n_tiles) * TMRP_TILE_COLS)
+        xt1 = np.int64(min(width, xt0 + TMRP_TILE_COLS) - 1)
         rows = y1 - y0 + 1
-        ref_val = s_ref_val[tid]
-        ref_idx = s_ref_idx[tid]
-        sum_w = s_sum_w[tid]
-        sum_v = s_sum_v[tid]
-        single_v = s_single_v[tid]
-        count = s_count[tid]
-        best_w = s_best_w[tid]
-        best_idx = s_best_idx[tid]
-        box = s_box[tid]
-        rejected = s_rejected[tid]
+        cols = xt1 - xt0 + 1
+        st = s_state[tid]
         dirty = s_dirty[tid]
         dirty_cols = s_dirty_cols[tid]
-        ref_idx[:rows] = -1
-        sum_w[:rows] = 0.0
-        sum_v[:, :rows] = 0.0
-        count[:rows] = 0
-        best_w[:rows] = 0.0
-        best_idx[:rows] = -1
-        rejected[:rows] = False
-        dirty[:rows] = False
-        if filter_mode != FILTER_NONE:
-            box[0, :rows] = 2**30
-            box[1, :rows] = -(2**30)
-            box[2, :rows] = 2**30
-            box[3, :rows] = -(2**30)
-        dirty_cols[:] = False
-        _tmrp_band_pass(
-            _TMRP_REFERENCE,
-            filter_mode,
-            u,
-            v,
-            vals,
-            lo,
-            hi,
-            y0,
-            y1,
-            width,
-            ref_val,
-            ref_idx,
-            sum_w,
-            sum_v,
-            single_v,
-            count,
-            best_w,
-            best_idx,
-            box,
-            rejected,
-            dirty,
-            dirty_cols,
-        )
-        if filter_mode != FILTER_NONE and dirty_cols.any():
+        _lane_reset(st, rows, cols, n_ch)
+        _tmrp_lane_pass(u, v, vals, lo, hi, ulo, uhi, y0, y1, xt0, xt1, track_best, st)
+        if _mark(st, rows, cols, filter_mode != FILTER_NONE, dirty, dirty_cols):
+            ref_val = s_ref_val[tid]
+            ref_idx = s_ref_idx[tid]
+            sum_w = s_sum_w[tid]
+            sum_v = s_sum_v[tid]
+            single_v = s_single_v[tid]
+            count = s_count[tid]
+            best_w = s_best_w[tid]
+            best_idx = s_best_idx[tid]
             for r in range(rows):
-                for x in range(width):
-                    if dirty[r, x]:
-                        sum_w[r, x] = 0.0
-                        count[r, x] = 0
-                        best_w[r, x] = 0.0
-                        best_idx[r, x] = -1
+                for xl in range(cols):
+                    if dirty[r, xl]:
+                        ref_idx[r, xl] = -1
+                        sum_w[r, xl] = 0.0
+                        count[r, xl] = 0
+                        best_w[r, xl] = 0.0
+                        best_idx[r, xl] = -1
                         for c in range(n_ch):
-                            sum_v[c, r, x] = 0.0
-            _tmrp_band_pass(
-                _TMRP_ACCUMULATE,
-                filter_mode,
-                u,
-                v,
-                vals,
-                lo,
-                hi,
-                y0,
-                y1,
-                width,
-                ref_val,
-                ref_idx,
-                sum_w,
-                sum_v,
-                single_v,
-                count,
-                best_w,
-                best_idx,
-                box,
-                rejected,
-                dirty,
-                dirty_cols,
-            )
+                            sum_v[c, r, xl] = 0.0
+            for phase in (_TMRP_REFERENCE, _TMRP_ACCUMULATE):
+                if phase == _TMRP_REFERENCE and filter_mode == FILTER_NONE:
+                    continue
+                _tmrp_scalar_pass(
+                    phase, filter_mode, u, v, vals, lo, hi, ulo, uhi, y0, y1, xt0, xt1, ref_val, ref_idx, sum_w,
+                    sum_v, single_v, count, best_w, best_idx, dirty, dirty_cols,
+                )  # fmt: skip
+            _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
+            _finish_marked(
+                dirty, dirty_cols, rows, cols, y0, xt0, ws, track_best, sum_w, sum_v, single_v, count, best_idx, out,
+                best_vertex,
+            )  # fmt: skip
+        else:
+            _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
+
+
+@njit(cache=True, nogil=True)
+def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int) -> None:
+    """Empty the lane-pass state of a tile's rows x cols (and the spare columns)."""
+    for f in range(LANE_FIELDS + n_ch):
+        fill = -1.0 if f in (_F_CELL, _F_BV) else 0.0
         for r in range(rows):
-            for x in range(width):
-                n = count[r, x]
-                code = best_idx[r, x]
-                best_vertex[y0 + r, x] = -1 if code < 0 else (code >> VCODE_SHIFT) * ws + (code & VCODE_MASK)
-                for c in range(n_ch):
+            at = np.uint64(f * LANE_PLANE + r * _STRIDE)
+            for k in range(cols + _LANE_PAD):
+                st[at + np.uint64(k)] = fill
+
+
+@njit(cache=True, nogil=True)
+def _mark(st: np.ndarray, rows: int, cols: int, filtered: bool, dirty: np.ndarray, dirty_cols: np.ndarray) -> bool:
+    """
+    Mark the pixels the scalar passes re-do: a single contribution, or (filtered) contributions of several cells.
+
+    Fills dirty (TMRP_ROWS, TMRP_TILE_COLS) and its column groups dirty_cols; returns whether any pixel is marked.
+    """
+    dirty_cols[:] = False
+    any_marked = False
+    for r in range(rows):
+        ur = np.uint64(r)
+        at = np.uint64(r * _STRIDE)
+        n_marked = 0
+        for xl in range(cols):
+            p = at + np.uint64(xl)
+            m = (st[np.uint64(_F_N * LANE_PLANE) + p] == 1.0) | (
+                filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0)
+            )
+            dirty[ur, np.uint64(xl)] = m
+            n_marked += m
+        if n_marked == 0:
+            continue
+        any_marked = True
+        for xl in range(cols):
+            if dirty[r, xl]:
+                dirty_cols[xl // DIRTY_COLS] = True
+    return any_marked
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _finish_lanes(
+    st: np.ndarray,
+    rows: int,
+    cols: int,
+    y0: int,
+    xt0: int,
+    track_best: bool,
+    out: np.ndarray,
+    best_vertex: np.ndarray,
+) -> None:
+    """A tile's output from the lane-pass sums: Σw·val / Σw, NaN where empty (marked pixels are overwritten)."""
+    for r in range(rows):
+        uy = np.uint64(y0 + r)
+        at = np.uint64(r * _STRIDE)
+        for c in range(out.shape[0]):
+            sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE) + at
+            uc = np.uint64(c)
+            for xl in range(cols):
+                ux = np.uint64(xt0 + xl)
+                p = at + np.uint64(xl)
+                sw = st[p]
+                out[uc, uy, ux] = st[sv_at + np.uint64(xl)] / sw if sw > 0.0 else math.nan
+        if track_best:
+            for xl in range(cols):
+                p = at + np.uint64(xl)
+                best_vertex[uy, np.uint64(xt0 + xl)] = np.int32(st[np.uint64(_F_BV * LANE_PLANE) + p])
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _finish_marked(
+    dirty: np.ndarray,
+    dirty_cols: np.ndarray,
+    rows: int,
+    cols: int,
+    y0: int,
+    xt0: int,
+    ws: int,
+    track_best: bool,
+    sum_w: np.ndarray,
+    sum_v: np.ndarray,
+    single_v: np.ndarray,
+    count: np.ndarray,
+    best_idx: np.ndarray,
+    out: np.ndarray,
+    best_vertex: np.ndarray,
+) -> None:
+    """The marked pixels' output from the scalar passes' sums (one contribution: its own value)."""
+    for q in range(dirty_cols.shape[0]):
+        if not dirty_cols[q]:
+            continue
+        for r in range(rows):
+            y = y0 + r
+            for xl in range(q * DIRTY_COLS, min(cols, (q + 1) * DIRTY_COLS)):
+                if not dirty[r, xl]:
+                    continue
+                x = xt0 + xl
+                n = count[r, xl]
+                if track_best:
+                    code = best_idx[r, xl]
+                    best_vertex[y, x] = -1 if code < 0 else (code >> VCODE_SHIFT) * ws + (code & VCODE_MASK)
+                for c in range(out.shape[0]):
                     if n == 0:
-                        out[c, y0 + r, x] = math.nan
+                        out[c, y, x] = math.nan
                     elif n == 1:
-                        out[c, y0 + r, x] = single_v[c, r, x]
+                        out[c, y, x] = single_v[c, r, xl]
                     else:
-                        out[c, y0 + r, x] = sum_v[c, r, x] / sum_w[r, x]
+                        out[c, y, x] = sum_v[c, r, xl] / sum_w[r, xl]
 
 
 @njit(cache=True, nogil=True, parallel=True)

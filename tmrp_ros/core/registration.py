@@ -428,9 +428,11 @@ class Registration:
         vals[0] = self._z
         for c, name in enumerate(linear, start=1):
             vals[c] = chans[name]
-        if self._tmrp_scratch is None or self._tmrp_scratch.key[1] != n_ch:
-            self._tmrp_scratch = TmrpScratch(wt, n_ch, self._threads)
-        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, self._ids)
+        if self._tmrp_scratch is None or self._tmrp_scratch.key[0] != n_ch:
+            self._tmrp_scratch = TmrpScratch(n_ch, self._threads)
+        # the heaviest contribution's vertex is only tracked for nearest channels
+        ids = self._ids if len(linear) < len(chans) else self._ids[:0, :0]
+        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, ids)
         if depth_dtype == np.uint16:
             _raster.finish_plane(self._tmrp_out[0], 1000.0, True, 1.0, 65535.0, 0.0, out_depth)
         else:

@@ -64,20 +64,16 @@ def band_rows_for(height: int) -> tuple[int, int]:
     return rows, threads
 
 
-#: Target rows per TMRP band: small, so that a band's per-pixel scratch stays in cache.
-TMRP_BAND_ROWS = 8
-
-
 class TmrpScratch:
-    """Per-thread band scratch of the TMRP kernel, allocated once per target width and channel count."""
+    """Per-thread tile scratch of the TMRP kernel (see :data:`._raster.TMRP_ROWS`), allocated once per channel count."""
 
-    def __init__(self, width: int, n_channels: int, threads: int, band_rows: int = TMRP_BAND_ROWS) -> None:
-        """Allocate (threads, ..., band_rows, width) buffers."""
-        t, r, w, c = threads, band_rows, width, n_channels
-        self.key = (width, n_channels, threads, band_rows)
-        self.band_rows = band_rows
+    def __init__(self, n_channels: int, threads: int) -> None:
+        """Allocate the lane-pass state and the scalar passes' (threads, ..., TMRP_ROWS, TMRP_TILE_COLS) buffers."""
+        t, r, w, c = threads, _raster.TMRP_ROWS, _raster.TMRP_TILE_COLS, n_channels
+        self.key = (n_channels, threads)
         self.threads = threads
         self.arrays = (
+            np.empty((t, (_raster.LANE_FIELDS + c) * _raster.LANE_PLANE)),  # lane-pass state
             np.empty((t, r, w)),  # reference value
             np.empty((t, r, w), np.int64),  # reference dominant vertex (code, see _raster.VCODE_SHIFT)
             np.empty((t, r, w)),  # sum of weights
@@ -86,10 +82,8 @@ class TmrpScratch:
             np.empty((t, r, w), np.int32),  # contribution count
             np.empty((t, r, w)),  # heaviest weight
             np.empty((t, r, w), np.int64),  # its dominant vertex (code)
-            np.empty((t, 4, r, w), np.int32),  # box of summed dominant vertices
-            np.empty((t, r, w), np.bool_),  # a contribution was rejected
-            np.empty((t, r, w), np.bool_),  # needs the second pass
-            np.empty((t, (w + 15) // 16), np.bool_),  # column tiles that need it
+            np.empty((t, r, w), np.bool_),  # re-done by the scalar passes
+            np.empty((t, w // _raster.DIRTY_COLS), np.bool_),  # column groups that hold such pixels
         )
 
     def run(
@@ -101,8 +95,8 @@ class TmrpScratch:
         out: NDArray[np.float64],
         best_vertex: NDArray[np.int32],
     ) -> None:
-        """Run the kernel into out (C, H, W) and best_vertex (H, W)."""
-        _raster.raster_tmrp(u, v, vals, mode, self.band_rows, self.threads, *self.arrays, out, best_vertex)
+        """Run the kernel into out (C, H, W) and best_vertex (H, W), or (0, 0) not to track it."""
+        _raster.raster_tmrp(u, v, vals, mode, self.threads, *self.arrays, out, best_vertex)
 
 
 def check_target_size(height: int, width: int, max_pixels: int) -> None:
@@ -205,14 +199,13 @@ def tmrp(
     grid_u[flat[keep]] = xs[keep]
     grid_v[flat[keep]] = ys[keep]
     vals[0, flat[keep]] = vs[keep]
-    best = np.empty((height, width), np.int32)
-    scratch = TmrpScratch(width, 1, max(1, numba.get_num_threads()))
+    scratch = TmrpScratch(1, max(1, numba.get_num_threads()))
     scratch.run(
         grid_u.reshape(hr, wr),
         grid_v.reshape(hr, wr),
         vals.reshape(1, hr, wr),
         mode,
         out.reshape(1, height, width),
-        best,
+        np.empty((0, 0), np.int32),
     )
     return out

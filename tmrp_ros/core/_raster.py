@@ -898,6 +898,201 @@ def _tmrp_setup(
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _quad_triangle(
+    g0: float, g1: float, g2: float, dy0: float, dy1: float, dy2: float, area: float
+) -> tuple[bool, float, float, float, float, float, float, float, float, float, float, float, float, float]:
+    """
+    One triangle of a full cell from its edges' direction signs, dy and signed area.
+
+    g is +1 where the edge runs from its canonical origin, the area as _tmrp_edges computes it. Returns (ok, s0, s1, s2, inv, the edges' left and right pads (see _store_edge), ba, bb, bc): the signs
+    normalised to a positive area, as _tmrp_edges and _tmrp_setup have them.
+    """
+    ok = area != 0.0 and math.isfinite(area)
+    if area < 0.0:
+        g0, g1, g2, area = -g0, -g1, -g2, -area
+    inv = 1.0 / area if ok else 0.0
+    lp0, rp0 = _pads(_edge_bound(g0, dy0))
+    lp1, rp1 = _pads(_edge_bound(g1, dy1))
+    lp2, rp2 = _pads(_edge_bound(g2, dy2))
+    return ok, g0, g1, g2, inv, lp0, rp0, lp1, rp1, lp2, rp2, -g0 * dy0 * inv, -g1 * dy1 * inv, -g2 * dy2 * inv
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _pads(kind: int) -> tuple[float, float]:
+    """(left, right) pads of an edge crossing (see _store_edge): 0 where it bounds that end, else -inf / inf."""
+    if kind == 0:
+        return -np.inf, np.inf
+    return (0.0, np.inf) if kind < 0 else (-np.inf, 0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_edge(ax: float, ay: float, bx: float, by: float) -> tuple[float, float, float, float, float, float, float]:
+    """Canonical edge a-b (see _edge_setup) as (ox, oy, dx, dy, direction sign of a->b, slope dx/dy, dy * ox)."""
+    ox, oy, dx, dy, g = _edge_setup(ax, ay, bx, by)
+    return ox, oy, dx, dy, g, (dx / dy if dy != 0.0 else 0.0), dy * ox
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_row(
+    on: bool,
+    fx0: float,
+    fx1: float,
+    xc0: float,
+    xc1: float,
+    xc2: float,
+    lp0: float,
+    rp0: float,
+    lp1: float,
+    rp1: float,
+    lp2: float,
+    rp2: float,
+    ev0: float,
+    ev1: float,
+    ev2: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    inv: float,
+) -> tuple[float, float, float, float, float]:
+    """One triangle's row (lo, hi, ca, cb, cc) from its edges' crossings xc and values ev (lo > hi when off)."""
+    if not on:
+        return np.inf, -np.inf, 0.0, 0.0, 0.0
+    lo = max(fx0, xc0 + lp0, xc1 + lp1, xc2 + lp2)
+    hi = min(fx1, xc0 + rp0, xc1 + rp1, xc2 + rp2)
+    return lo, hi, s0 * ev0 * inv, s1 * ev1 * inv, s2 * ev2 * inv
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _tmrp_quad(
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    j: int,
+    i: int,
+    xt0: int,
+    xt1: int,
+    y0: int,
+    y1: int,
+    t: np.ndarray,
+    rb: np.ndarray,
+) -> tuple[int, int, int, int]:
+    """
+    Set up a full cell's four triangles for _tmrp_lanes at once, sharing their six edges (each is in two).
+
+    Writes the lane constants into t and the rows into rb, with the operations of _tmrp_setup and _tmrp_rows (so
+    bit for bit their values) on the cell's corners 0 = TL, 1 = TR, 2 = BL, 3 = BR, triangles (0,1,2) (1,2,3)
+    (2,3,0) (3,0,1). Returns the union's x0, x1, ya, yb in columns xt0..xt1, rows y0..y1 (x0 > x1: nothing drawn).
+    """
+    p0x, p0y = u[j, i], v[j, i]
+    p1x, p1y = u[j, i + 1], v[j, i + 1]
+    p2x, p2y = u[j + 1, i], v[j + 1, i]
+    p3x, p3y = u[j + 1, i + 1], v[j + 1, i + 1]
+    o01x, o01y, d01x, d01y, g01, m01, q01 = _quad_edge(p0x, p0y, p1x, p1y)
+    o12x, o12y, d12x, d12y, g12, m12, q12 = _quad_edge(p1x, p1y, p2x, p2y)
+    o02x, o02y, d02x, d02y, g02, m02, q02 = _quad_edge(p0x, p0y, p2x, p2y)
+    o23x, o23y, d23x, d23y, g23, m23, q23 = _quad_edge(p2x, p2y, p3x, p3y)
+    o13x, o13y, d13x, d13y, g13, m13, q13 = _quad_edge(p1x, p1y, p3x, p3y)
+    o03x, o03y, d03x, d03y, g03, m03, q03 = _quad_edge(p0x, p0y, p3x, p3y)
+    # direction signs of each triangle's edges b->c, c->a, a->b (-g: the edge runs the other way; coincident
+    # corners, where that differs from _edge_setup, make the triangle degenerate and skipped either way)
+    ok0, s00, s01, s02, inv0, lp00, rp00, lp01, rp01, lp02, rp02, ba0, bb0, bc0 = _quad_triangle(
+        g12, -g02, g01, d12y, d02y, d01y, g01 * (d01x * (p2y - o01y) - d01y * (p2x - o01x))
+    )
+    ok1, s10, s11, s12, inv1, lp10, rp10, lp11, rp11, lp12, rp12, ba1, bb1, bc1 = _quad_triangle(
+        g23, -g13, g12, d23y, d13y, d12y, g12 * (d12x * (p3y - o12y) - d12y * (p3x - o12x))
+    )
+    ok2, s20, s21, s22, inv2, lp20, rp20, lp21, rp21, lp22, rp22, ba2, bb2, bc2 = _quad_triangle(
+        -g03, g02, g23, d03y, d02y, d23y, g23 * (d23x * (p0y - o23y) - d23y * (p0x - o23x))
+    )
+    ok3, s30, s31, s32, inv3, lp30, rp30, lp31, rp31, lp32, rp32, ba3, bb3, bc3 = _quad_triangle(
+        g01, g13, -g03, d01y, d13y, d03y, -g03 * (d03x * (p1y - o03y) - d03y * (p1x - o03x))
+    )
+    ax0, ax1, aya, ayb = _bbox(p0x, p0y, p1x, p1y, p2x, p2y, xt0, xt1, y0, y1)
+    bx0, bx1, bya, byb = _bbox(p1x, p1y, p2x, p2y, p3x, p3y, xt0, xt1, y0, y1)
+    cx0, cx1, cya, cyb = _bbox(p2x, p2y, p3x, p3y, p0x, p0y, xt0, xt1, y0, y1)
+    dx0, dx1, dya, dyb = _bbox(p3x, p3y, p0x, p0y, p1x, p1y, xt0, xt1, y0, y1)
+    ok0 = ok0 and ax0 <= ax1
+    ok1 = ok1 and bx0 <= bx1
+    ok2 = ok2 and cx0 <= cx1
+    ok3 = ok3 and dx0 <= dx1
+    x0 = xt1 + 1
+    x1 = xt0
+    ya = y1 + 1
+    yb = y0
+    if ok0:
+        x0, x1, ya, yb = min(x0, ax0), max(x1, ax1), min(ya, aya), max(yb, ayb)
+    if ok1:
+        x0, x1, ya, yb = min(x0, bx0), max(x1, bx1), min(ya, bya), max(yb, byb)
+    if ok2:
+        x0, x1, ya, yb = min(x0, cx0), max(x1, cx1), min(ya, cya), max(yb, cyb)
+    if ok3:
+        x0, x1, ya, yb = min(x0, dx0), max(x1, dx1), min(ya, dya), max(yb, dyb)
+    if x0 > x1:
+        return x0, x1, ya, yb
+    fx0 = float(x0)
+    for r in range(yb - ya + 1):
+        y = ya + r
+        fy = float(y)
+        xc01 = o01x + m01 * (fy - o01y)
+        xc12 = o12x + m12 * (fy - o12y)
+        xc02 = o02x + m02 * (fy - o02y)
+        xc23 = o23x + m23 * (fy - o23y)
+        xc13 = o13x + m13 * (fy - o13y)
+        xc03 = o03x + m03 * (fy - o03y)
+        ev01 = d01x * (fy - o01y) + q01
+        ev12 = d12x * (fy - o12y) + q12
+        ev02 = d02x * (fy - o02y) + q02
+        ev23 = d23x * (fy - o23y) + q23
+        ev13 = d13x * (fy - o13y) + q13
+        ev03 = d03x * (fy - o03y) + q03
+        g = r * 4 * _RB
+        rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4] = _quad_row(
+            ok0 and aya <= y <= ayb, float(ax0), float(ax1), xc12, xc02, xc01, lp00, rp00, lp01, rp01, lp02, rp02,
+            ev12, ev02, ev01, s00, s01, s02, inv0,
+        )  # fmt: skip
+        rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9] = _quad_row(
+            ok1 and bya <= y <= byb, float(bx0), float(bx1), xc23, xc13, xc12, lp10, rp10, lp11, rp11, lp12, rp12,
+            ev23, ev13, ev12, s10, s11, s12, inv1,
+        )  # fmt: skip
+        rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14] = _quad_row(
+            ok2 and cya <= y <= cyb, float(cx0), float(cx1), xc03, xc02, xc23, lp20, rp20, lp21, rp21, lp22, rp22,
+            ev03, ev02, ev23, s20, s21, s22, inv2,
+        )  # fmt: skip
+        rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19] = _quad_row(
+            ok3 and dya <= y <= dyb, float(dx0), float(dx1), xc01, xc13, xc03, lp30, rp30, lp31, rp31, lp32, rp32,
+            ev01, ev13, ev03, s30, s31, s32, inv3,
+        )  # fmt: skip
+        for q in range(4):
+            rb[g + 5 * q] -= fx0
+            rb[g + 5 * q + 1] -= fx0
+    # lane constants; a triangle that draws nothing covers no lane, its constants only have to be finite
+    t[0, 28], t[0, 29], t[0, 30] = (ba0, bb0, bc0) if ok0 else (0.0, 0.0, 0.0)
+    t[1, 28], t[1, 29], t[1, 30] = (ba1, bb1, bc1) if ok1 else (0.0, 0.0, 0.0)
+    t[2, 28], t[2, 29], t[2, 30] = (ba2, bb2, bc2) if ok2 else (0.0, 0.0, 0.0)
+    t[3, 28], t[3, 29], t[3, 30] = (ba3, bb3, bc3) if ok3 else (0.0, 0.0, 0.0)
+    ws = u.shape[1]
+    f0 = float(j * ws + i)
+    f1 = f0 + 1.0
+    f2 = f0 + ws
+    f3 = f2 + 1.0
+    t[0, 31], t[0, 32], t[0, 33] = f0, f1, f2
+    t[1, 31], t[1, 32], t[1, 33] = f1, f2, f3
+    t[2, 31], t[2, 32], t[2, 33] = f2, f3, f0
+    t[3, 31], t[3, 32], t[3, 33] = f3, f0, f1
+    for c in range(vals.shape[0]):
+        q = _TSLOT + 3 * c
+        c0 = vals[c, j, i]
+        c1 = vals[c, j, i + 1]
+        c2 = vals[c, j + 1, i]
+        c3 = vals[c, j + 1, i + 1]
+        t[0, q], t[0, q + 1], t[0, q + 2] = c0, c1, c2
+        t[1, q], t[1, q + 1], t[1, q + 2] = c1, c2, c3
+        t[2, q], t[2, q + 1], t[2, q + 2] = c2, c3, c0
+        t[3, q], t[3, q + 1], t[3, q + 2] = c3, c0, c1
+    return x0, x1, ya, yb
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _lane(
     fk: float, fx: float, lo: float, hi: float, ca: float, ba: float, cb: float, bb: float, cc: float, bc: float
 ) -> tuple[bool, float, float, float, float]:
@@ -928,33 +1123,14 @@ def _lane_best(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _tmrp_cell(
-    t: np.ndarray,
-    ti: np.ndarray,
-    n_tri: int,
-    x0: int,
-    x1: int,
-    ya: int,
-    yb: int,
-    y0: int,
-    xt0: int,
-    cell: float,
-    n_ch: int,
-    track_best: bool,
-    st: np.ndarray,
-    rb: np.ndarray,
-) -> None:
+def _tmrp_rows(t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, n_ch: int, rb: np.ndarray) -> None:
     """
-    The lane pass of one cell: its n_tri (1-4) triangles set up in t, ti, over its union x0..x1, ya..yb.
+    Row scratch rb of the lane pass for the n_tri (1-4) triangles set up in t, ti (see _tmrp_setup), rows ya..yb.
 
-    st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0), rb
-    (TMRP_ROWS * 4 * _RB,) float64 row scratch. Row y of a triangle covers the integer x with lo <= x <= hi, lo and
-    hi its edges' crossings (the closed, crack-free test of the scalar pass), and at x the barycentrics are
-    la = ca(y) + ba * x, ... with the scalar pass' operations, so the sums are bit for bit the scalar pass' sums.
-    Unused slots (n_tri < 4) cover nothing.
+    Per row and slot: lo, hi relative to column x0, and the barycentrics' row offsets ca, cb, cc; a slot that does
+    not reach the row (or is unused) gets lo = inf, hi = -inf. Unused slots' lane constants are zeroed.
     """
     fx0 = float(x0)
-    n_lanes = ((x1 - x0) // 4 + 1) * 4
     for r in range(yb - ya + 1):
         fy = float(ya + r)
         for s in range(4):
@@ -975,10 +1151,36 @@ def _tmrp_cell(
             rb[q + 2] = t[s, 15] * (t[s, 18] * (fy - t[s, 21]) + t[s, 24]) * inv
             rb[q + 3] = t[s, 16] * (t[s, 19] * (fy - t[s, 22]) + t[s, 25]) * inv
             rb[q + 4] = t[s, 17] * (t[s, 20] * (fy - t[s, 23]) + t[s, 26]) * inv
-    if n_tri < 4:
-        for s in range(n_tri, 4):
-            for k in range(_TSLOT + 3 * n_ch):
-                t[s, k] = 0.0
+    for s in range(n_tri, 4):
+        for k in range(_TSLOT + 3 * n_ch):
+            t[s, k] = 0.0
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _tmrp_lanes(
+    t: np.ndarray,
+    x0: int,
+    x1: int,
+    ya: int,
+    yb: int,
+    y0: int,
+    xt0: int,
+    cell: float,
+    n_ch: int,
+    track_best: bool,
+    st: np.ndarray,
+    rb: np.ndarray,
+) -> None:
+    """
+    The lane pass of one cell: its four triangle slots (lane constants in t, rows in rb) over x0..x1, ya..yb.
+
+    st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
+    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (the closed,
+    crack-free test of the scalar pass), and at x the barycentrics are la = ca(y) + ba * x, ... with the scalar
+    pass' operations, so the sums are bit for bit the scalar pass' sums.
+    """
+    fx0 = float(x0)
+    n_lanes = ((x1 - x0) // 4 + 1) * 4
     ba0, bb0, bc0 = t[0, 28], t[0, 29], t[0, 30]
     ba1, bb1, bc1 = t[1, 28], t[1, 29], t[1, 30]
     ba2, bb2, bc2 = t[2, 28], t[2, 29], t[2, 30]
@@ -1342,6 +1544,12 @@ def _tmrp_lane_pass(
                 n, cu0, cu1 = _valid_corners(u, j, i, idx)
                 if n < 3 or cu1 < xt0 or cu0 > xt1:
                     continue
+                cell = float(j * ws + i)
+                if n == 4:
+                    x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
+                    if x0 <= x1:
+                        _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, n_ch, track_best, st, rb)
+                    continue
                 n_tri = 0
                 for tr in range(1 if n == 3 else 4):
                     pa, pb, pc = _tmrp_corners(idx, n, tr)
@@ -1364,7 +1572,8 @@ def _tmrp_lane_pass(
                     x1 = max(x1, ti[s, 1])
                     ya = min(ya, ti[s, 2])
                     yb = max(yb, ti[s, 3])
-                _tmrp_cell(t, ti, n_tri, x0, x1, ya, yb, y0, xt0, float(j * ws + i), n_ch, track_best, st, rb)
+                _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
+                _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, n_ch, track_best, st, rb)
 
 
 @njit(cache=True, nogil=True, parallel=True)

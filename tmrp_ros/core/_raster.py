@@ -44,9 +44,6 @@ FILTER_NONE = 0
 FILTER_MIN = 1
 FILTER_MAX = 2
 
-_TMRP_REFERENCE = 1
-_TMRP_ACCUMULATE = 2
-
 
 # ---------------------------------------------------------------------------------------------------------- vertices
 @njit(cache=True, nogil=True, parallel=True, error_model='numpy')
@@ -774,34 +771,38 @@ _STRIDE = TMRP_TILE_COLS + _LANE_PAD
 #: Lane-pass state: float64 planes of TMRP_ROWS x _STRIDE in one per-thread buffer. One buffer at fixed plane
 #: offsets, so the compiler sees that the planes never overlap and vectorizes the lane loops without run-time alias
 #: checks (separate arrays defeat it). Planes: Σw, count, first cell (-1 none, -2 a second cell contributed),
-#: heaviest weight, its dominant vertex (flat source index), then Σw·val of each channel.
+#: heaviest weight, its dominant vertex (flat source index), marked (1.0), the reference's V (times the filter's
+#: sign), its dominant vertex's column and row, then Σw·val of each channel, then each channel's value of the first
+#: kept contribution.
 LANE_PLANE = TMRP_ROWS * _STRIDE
 _F_SW = 0
 _F_N = 1
 _F_CELL = 2
 _F_BW = 3
 _F_BV = 4
-LANE_FIELDS = 5
+_F_MARK = 5
+_F_RV = 6
+_F_RI = 7
+_F_RJ = 8
+LANE_FIELDS = 9
+#: Steps of the lane pass.
+_SUM_ALL = 0
+_REFERENCE = 1
+_KEEP = 2
 #: Per triangle slot of the lane pass' scratch: [0:15] the edges as row bounds (see _store_edge), [15:18] the edge
 #: signs, [18:21] dx, [21:24] origin y, [24:27] dy * origin x, [27] 1 / area (the row coefficients of the
-#: barycentrics, exactly as the scalar pass computes them), [28:31] their x coefficients, [31:34] the corners' flat
-#: source indices, then 3 values (at a, b, c) per channel.
-_TSLOT = 34
+#: barycentrics), [28:31] their x coefficients, [31:34] the corners' flat source indices, [34:37] their source
+#: rows, [37:40] their source columns, then 3 values (at a, b, c) per channel.
+_TSLOT = 40
 #: Row scratch of the lane pass: per slot, lo, hi (lane units), and the three barycentric row offsets.
 _RB = 5
-#: Column granularity of the per-tile map of marked pixels.
-DIRTY_COLS = 16
+#: Granularity of the per-tile map of marked pixels (rows, columns): the scalar passes skip triangles outside it.
+DIRTY_ROWS = 8
+DIRTY_COLS = 8
 
-#: Source vertices are named by code (row << VCODE_SHIFT) | column in the scalar passes: shifts and masks instead
-#: of the integer divisions a flat index needs per contribution. best_vertex is a flat index again (int32).
+#: A cell's valid corners are named by code (row << VCODE_SHIFT) | column.
 VCODE_SHIFT = 32
 VCODE_MASK = (1 << VCODE_SHIFT) - 1
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _not_neighbours(a: int, b: int) -> bool:
-    """Whether vertex codes a and b lie outside each other's 3x3 raster neighbourhood."""
-    return abs((a >> VCODE_SHIFT) - (b >> VCODE_SHIFT)) > 1 or abs((a & VCODE_MASK) - (b & VCODE_MASK)) > 1
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -886,6 +887,8 @@ def _tmrp_setup(
     t[slot, 31] = float(ja * ws + ia)
     t[slot, 32] = float(jb * ws + ib)
     t[slot, 33] = float(jc * ws + ic)
+    t[slot, 34], t[slot, 35], t[slot, 36] = float(ja), float(jb), float(jc)
+    t[slot, 37], t[slot, 38], t[slot, 39] = float(ia), float(ib), float(ic)
     for c in range(vals.shape[0]):
         t[slot, _TSLOT + 3 * c] = vals[c, ja, ia]
         t[slot, _TSLOT + 3 * c + 1] = vals[c, jb, ib]
@@ -1079,6 +1082,11 @@ def _tmrp_quad(
     t[1, 31], t[1, 32], t[1, 33] = f1, f2, f3
     t[2, 31], t[2, 32], t[2, 33] = f2, f3, f0
     t[3, 31], t[3, 32], t[3, 33] = f3, f0, f1
+    r0, r1, c0, c1 = float(j), float(j + 1), float(i), float(i + 1)
+    t[0, 34], t[0, 35], t[0, 36], t[0, 37], t[0, 38], t[0, 39] = r0, r0, r1, c0, c1, c0
+    t[1, 34], t[1, 35], t[1, 36], t[1, 37], t[1, 38], t[1, 39] = r0, r1, r1, c1, c0, c1
+    t[2, 34], t[2, 35], t[2, 36], t[2, 37], t[2, 38], t[2, 39] = r1, r1, r0, c0, c1, c0
+    t[3, 34], t[3, 35], t[3, 36], t[3, 37], t[3, 38], t[3, 39] = r1, r0, r0, c1, c0, c1
     for c in range(vals.shape[0]):
         q = _TSLOT + 3 * c
         c0 = vals[c, j, i]
@@ -1122,6 +1130,30 @@ def _lane_best(
     return (w if heavier else bw), (d if heavier else bv)
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _lane_ref(
+    ins: bool, la: float, lb: float, lc: float, key: float, k: tuple[float, ...], rv: float, ri: float, rj: float
+) -> tuple[float, float, float]:
+    """Keep the first min of key (V times the filter's sign) and its dominant vertex's column and row."""
+    better = ins & (key < rv)
+    di = _lane_dom(la, lb, lc, k[3], k[4], k[5])
+    dj = _lane_dom(la, lb, lc, k[0], k[1], k[2])
+    return (key if better else rv), (di if better else ri), (dj if better else rj)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_keep(
+    ins: bool, w: float, val: float, sw: float, sv: float, sg: float, n: float
+) -> tuple[float, float, float, float]:
+    """Add a kept contribution to Σw, Σw·val, the first kept value and the count."""
+    return (
+        sw + (w if ins else 0.0),
+        sv + (w * val if ins else 0.0),
+        val if ins & (n == 0.0) else sg,
+        n + (1.0 if ins else 0.0),
+    )
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _tmrp_rows(t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, n_ch: int, rb: np.ndarray) -> None:
     """
@@ -1156,6 +1188,25 @@ def _tmrp_rows(t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: 
             t[s, k] = 0.0
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _lane_dom(la: float, lb: float, lc: float, fa: float, fb: float, fc: float) -> float:
+    """The dominant corner's fa, fb or fc: argmax lambda, ties to the later corner."""
+    w = la
+    d = fa
+    w, d = (lb, fb) if lb >= w else (w, d)
+    return fc if lc >= w else d
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_kept(
+    ins: bool, marked: bool, filtered: bool, la: float, lb: float, lc: float, ri: float, rj: float, t: tuple[float, ...]
+) -> bool:
+    """Whether a marked pixel keeps a contribution: inside, and its dominant vertex in the reference's window."""
+    di = _lane_dom(la, lb, lc, t[3], t[4], t[5])
+    dj = _lane_dom(la, lb, lc, t[0], t[1], t[2])
+    return ins & marked & ((not filtered) | ((abs(di - ri) <= 1.0) & (abs(dj - rj) <= 1.0)))
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _tmrp_lanes(
     t: np.ndarray,
@@ -1166,32 +1217,48 @@ def _tmrp_lanes(
     y0: int,
     xt0: int,
     cell: float,
-    n_ch: int,
+    step: int,
+    sgn: float,
     track_best: bool,
     st: np.ndarray,
     rb: np.ndarray,
 ) -> None:
     """
-    The lane pass of one cell: its four triangle slots (lane constants in t, rows in rb) over x0..x1, ya..yb.
+    One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
 
-    st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
-    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (the closed,
-    crack-free test of the scalar pass), and at x the barycentrics are la = ca(y) + ba * x, ... with the scalar
-    pass' operations, so the sums are bit for bit the scalar pass' sums.
+    The cell's union is x0..x1, ya..yb. st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
+    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (closed edges,
+    crack-free), and at x the barycentrics are la = ca(y) + ba * x, .... Steps (see TMRP_ROWS): _SUM_ALL every
+    contribution; _REFERENCE the first min (sgn = 1) or max (sgn = -1) of V of each marked pixel; _KEEP the
+    contributions of marked pixels in their reference's window (all without a filter, sgn = 0), with the
+    single-contribution value.
     """
+    n_ch = (t.shape[1] - _TSLOT) // 3
     fx0 = float(x0)
     n_lanes = ((x1 - x0) // 4 + 1) * 4
     ba0, bb0, bc0 = t[0, 28], t[0, 29], t[0, 30]
     ba1, bb1, bc1 = t[1, 28], t[1, 29], t[1, 30]
     ba2, bb2, bc2 = t[2, 28], t[2, 29], t[2, 30]
     ba3, bb3, bc3 = t[3, 28], t[3, 29], t[3, 30]
-    for c in range(n_ch):
-        q = _TSLOT + 3 * c
-        va0, vb0, vc0 = t[0, q], t[0, q + 1], t[0, q + 2]
-        va1, vb1, vc1 = t[1, q], t[1, q + 1], t[1, q + 2]
-        va2, vb2, vc2 = t[2, q], t[2, q + 1], t[2, q + 2]
-        va3, vb3, vc3 = t[3, q], t[3, q + 1], t[3, q + 2]
-        sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
+    # corner rows and columns of each slot (for the reference's window)
+    k0 = (t[0, 34], t[0, 35], t[0, 36], t[0, 37], t[0, 38], t[0, 39])
+    k1 = (t[1, 34], t[1, 35], t[1, 36], t[1, 37], t[1, 38], t[1, 39])
+    k2 = (t[2, 34], t[2, 35], t[2, 36], t[2, 37], t[2, 38], t[2, 39])
+    k3 = (t[3, 34], t[3, 35], t[3, 36], t[3, 37], t[3, 38], t[3, 39])
+    filtered = sgn != 0.0
+    # Each lane loop below loads its row's bounds and offsets from rb into locals itself: a helper taking rb
+    # inlined per row costs a reference-count pair per row (measured), and loads inside the lane loop would be
+    # re-done per lane (the compiler cannot prove rb and st apart).
+    f_n = np.uint64(_F_N * LANE_PLANE)
+    f_mark = np.uint64(_F_MARK * LANE_PLANE)
+    f_ri = np.uint64(_F_RI * LANE_PLANE)
+    f_rj = np.uint64(_F_RJ * LANE_PLANE)
+    if step == _REFERENCE:
+        va0, vb0, vc0 = t[0, _TSLOT] * sgn, t[0, _TSLOT + 1] * sgn, t[0, _TSLOT + 2] * sgn
+        va1, vb1, vc1 = t[1, _TSLOT] * sgn, t[1, _TSLOT + 1] * sgn, t[1, _TSLOT + 2] * sgn
+        va2, vb2, vc2 = t[2, _TSLOT] * sgn, t[2, _TSLOT + 1] * sgn, t[2, _TSLOT + 2] * sgn
+        va3, vb3, vc3 = t[3, _TSLOT] * sgn, t[3, _TSLOT + 1] * sgn, t[3, _TSLOT + 2] * sgn
+        f_rv = np.uint64(_F_RV * LANE_PLANE)
         for r in range(yb - ya + 1):
             g = r * 4 * _RB
             lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
@@ -1199,14 +1266,52 @@ def _tmrp_lanes(
             lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
             lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
-            if c == 0:
-                # channel 0 (V) also keeps Σw, the count and the cells
+            for k in range(n_lanes):
+                fk = float(k)
+                fx = fx0 + fk
+                p = base + np.uint64(k)
+                marked = st[f_mark + p] > 0.0
+                rv = st[f_rv + p]
+                ri = st[f_ri + p]
+                rj = st[f_rj + p]
+                # V * sgn (exact): the first min of it is the first min (max) of V
+                i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                rv, ri, rj = _lane_ref(i0 & marked, la, lb, lc, la * va0 + lb * vb0 + lc * vc0, k0, rv, ri, rj)
+                i1, la, lb, lc, _ = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                rv, ri, rj = _lane_ref(i1 & marked, la, lb, lc, la * va1 + lb * vb1 + lc * vc1, k1, rv, ri, rj)
+                i2, la, lb, lc, _ = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                rv, ri, rj = _lane_ref(i2 & marked, la, lb, lc, la * va2 + lb * vb2 + lc * vc2, k2, rv, ri, rj)
+                i3, la, lb, lc, _ = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                rv, ri, rj = _lane_ref(i3 & marked, la, lb, lc, la * va3 + lb * vb3 + lc * vc3, k3, rv, ri, rj)
+                st[f_rv + p] = rv
+                st[f_ri + p] = ri
+                st[f_rj + p] = rj
+        return
+    # channel 0 last: it keeps the count, which the other channels' single values read first
+    for cc in range(n_ch):
+        c = (cc + 1) % n_ch
+        q = _TSLOT + 3 * c
+        va0, vb0, vc0 = t[0, q], t[0, q + 1], t[0, q + 2]
+        va1, vb1, vc1 = t[1, q], t[1, q + 1], t[1, q + 2]
+        va2, vb2, vc2 = t[2, q], t[2, q + 1], t[2, q + 2]
+        va3, vb3, vc3 = t[3, q], t[3, q + 1], t[3, q + 2]
+        sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
+        sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE)
+        for r in range(yb - ya + 1):
+            g = r * 4 * _RB
+            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+            if step == _SUM_ALL and c == 0:
+                # V also keeps Σw, the count and the cells
                 for k in range(n_lanes):
                     fk = float(k)
                     fx = fx0 + fk
                     p = base + np.uint64(k)
                     sw = st[p]
-                    n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                    n = st[f_n + p]
                     sv = st[sv_at + p]
                     i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
                     sw, sv, n = _lane_sum(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, n)
@@ -1220,10 +1325,10 @@ def _tmrp_lanes(
                     seen = (fc == cell) | (fc == -1.0)
                     fc = (cell if seen else -2.0) if i0 | i1 | i2 | i3 else fc
                     st[p] = sw
-                    st[np.uint64(_F_N * LANE_PLANE) + p] = n
+                    st[f_n + p] = n
                     st[np.uint64(_F_CELL * LANE_PLANE) + p] = fc
                     st[sv_at + p] = sv
-            else:
+            elif step == _SUM_ALL:
                 for k in range(n_lanes):
                     fk = float(k)
                     fx = fx0 + fk
@@ -1238,12 +1343,43 @@ def _tmrp_lanes(
                     i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
                     _, sv, _ = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, 0.0, sv, 0.0)
                     st[sv_at + p] = sv
+            else:
+                # _KEEP: Σw and the count only with channel 0 (the last); the others count locally
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    marked = st[f_mark + p] > 0.0
+                    ri = st[f_ri + p]
+                    rj = st[f_rj + p]
+                    sw = st[p]
+                    n = st[f_n + p]
+                    sv = st[sv_at + p]
+                    sg = st[sg_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    i0 = _lane_kept(i0, marked, filtered, la, lb, lc, ri, rj, k0)
+                    sw, sv, sg, n = _lane_keep(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, sg, n)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    i1 = _lane_kept(i1, marked, filtered, la, lb, lc, ri, rj, k1)
+                    sw, sv, sg, n = _lane_keep(i1, w, la * va1 + lb * vb1 + lc * vc1, sw, sv, sg, n)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    i2 = _lane_kept(i2, marked, filtered, la, lb, lc, ri, rj, k2)
+                    sw, sv, sg, n = _lane_keep(i2, w, la * va2 + lb * vb2 + lc * vc2, sw, sv, sg, n)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    i3 = _lane_kept(i3, marked, filtered, la, lb, lc, ri, rj, k3)
+                    sw, sv, sg, n = _lane_keep(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, sg, n)
+                    st[sv_at + p] = sv
+                    st[sg_at + p] = sg
+                    if c == 0:
+                        st[p] = sw
+                        st[f_n + p] = n
     if not track_best:
         return
     fa0, fb0, fc0 = t[0, 31], t[0, 32], t[0, 33]
     fa1, fb1, fc1 = t[1, 31], t[1, 32], t[1, 33]
     fa2, fb2, fc2 = t[2, 31], t[2, 32], t[2, 33]
     fa3, fb3, fc3 = t[3, 31], t[3, 32], t[3, 33]
+    keep = step == _KEEP
     for r in range(yb - ya + 1):
         g = r * 4 * _RB
         lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
@@ -1257,179 +1393,76 @@ def _tmrp_lanes(
             p = base + np.uint64(k)
             bw = st[np.uint64(_F_BW * LANE_PLANE) + p]
             bv = st[np.uint64(_F_BV * LANE_PLANE) + p]
+            marked = (st[f_mark + p] > 0.0) | (not keep)
+            ri = st[f_ri + p]
+            rj = st[f_rj + p]
+            f_k = filtered & keep
             i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+            i0 = _lane_kept(i0, marked, f_k, la, lb, lc, ri, rj, k0)
             bw, bv = _lane_best(i0, la, lb, lc, fa0, fb0, fc0, bw, bv)
             i1, la, lb, lc, _ = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+            i1 = _lane_kept(i1, marked, f_k, la, lb, lc, ri, rj, k1)
             bw, bv = _lane_best(i1, la, lb, lc, fa1, fb1, fc1, bw, bv)
             i2, la, lb, lc, _ = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+            i2 = _lane_kept(i2, marked, f_k, la, lb, lc, ri, rj, k2)
             bw, bv = _lane_best(i2, la, lb, lc, fa2, fb2, fc2, bw, bv)
             i3, la, lb, lc, _ = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+            i3 = _lane_kept(i3, marked, f_k, la, lb, lc, ri, rj, k3)
             bw, bv = _lane_best(i3, la, lb, lc, fa3, fb3, fc3, bw, bv)
             st[np.uint64(_F_BW * LANE_PLANE) + p] = bw
             st[np.uint64(_F_BV * LANE_PLANE) + p] = bv
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _tmrp_accumulate(
-    r: int,
-    x: int,
-    w: float,
-    dom: int,
-    key: float,
-    la: float,
-    lb: float,
-    lc: float,
-    ja: int,
-    iia: int,
-    jb: int,
-    iib: int,
-    jc: int,
-    iic: int,
-    vals: np.ndarray,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_w: np.ndarray,
-    best_idx: np.ndarray,
-) -> None:
-    """Add one contribution to a marked pixel's weighted sums (scalar pass)."""
-    # branch-free (selects): whether a contribution is the first or the heaviest is data, not a pattern
-    n = count[r, x]
-    first = n == 0
-    sum_w[r, x] += w
-    sum_v[0, r, x] += w * key
-    single_v[0, r, x] = key if first else single_v[0, r, x]
-    for c in range(1, vals.shape[0]):
-        val = la * vals[c, ja, iia] + lb * vals[c, jb, iib] + lc * vals[c, jc, iic]
-        sum_v[c, r, x] += w * val
-        single_v[c, r, x] = val if first else single_v[c, r, x]
-    count[r, x] = n + 1
-    bw = best_w[r, x]
-    heavier = w > bw
-    best_w[r, x] = w if heavier else bw
-    best_idx[r, x] = dom if heavier else best_idx[r, x]
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _any_marked(dirty_cols: np.ndarray, xa: float, xb: float, xt0: int, xt1: int) -> bool:
-    """Whether any column group of the tile (xt0..xt1) between columns xa and xb holds a marked pixel."""
+def _any_marked(
+    groups: np.ndarray, xa: float, xb: float, ya: float, yb: float, xt0: int, xt1: int, y0: int, y1: int
+) -> bool:
+    """Whether any group of the tile (columns xt0..xt1, rows y0..y1) within xa..xb, ya..yb holds a marked pixel."""
     if not (xa <= xb):  # NaN: no range known
         xa = float(xt0)
         xb = float(xt1)
-    qa = max(0, int(max(xa, float(xt0))) - xt0) // DIRTY_COLS
-    qb = (min(int(min(xb, float(xt1))), xt1) - xt0) // DIRTY_COLS
+    if not (ya <= yb):
+        ya = float(y0)
+        yb = float(y1)
+    qa = (int(max(xa, float(xt0))) - xt0) // DIRTY_COLS
+    qb = (int(min(xb, float(xt1))) - xt0) // DIRTY_COLS
+    ra = (int(max(ya, float(y0))) - y0) // DIRTY_ROWS
+    rb = (int(min(yb, float(y1))) - y0) // DIRTY_ROWS
     found = False
-    for q in range(qa, qb + 1):
-        found |= dirty_cols[q]
+    for gr in range(ra, rb + 1):
+        for q in range(qa, qb + 1):
+            found |= groups[gr, q]
     return found
 
 
-@njit(cache=True, nogil=True, inline='always')
-def _tmrp_triangle(
-    phase: int,
-    filter_mode: int,
-    ax: float,
-    ay: float,
-    ia: int,
-    bx: float,
-    by: float,
-    ib: int,
-    cx: float,
-    cy: float,
-    ic: int,
-    vals: np.ndarray,
-    y0: int,
-    y1: int,
-    xt0: int,
-    xt1: int,
-    ref_val: np.ndarray,
-    ref_idx: np.ndarray,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_w: np.ndarray,
-    best_idx: np.ndarray,
-    dirty: np.ndarray,
-    dirty_cols: np.ndarray,
-) -> None:
+@njit(cache=True, nogil=True)
+def _tmrp_ranges(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     """
-    Visit the marked pixels of one TMRP triangle (vertex codes ia, ib, ic, see VCODE_SHIFT) in tile y0..y1, xt0..xt1.
+    Target ranges of the cells of each source row, per block of BLOCK cells and for the whole row.
 
-    Phase _TMRP_REFERENCE finds each marked pixel's reference: the dominant vertex of its first min (max) of V.
-    Phase _TMRP_ACCUMULATE sums the contributions whose dominant vertex lies in the reference's 3x3 window (all of
-    them without a filter). Scratch arrays are indexed by tile row and tile column.
+    Returns (4, Hs - 1, n_blocks + 1): v min, v max, u min, u max; column n_blocks is the whole row.
     """
-    x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, xt0, xt1, y0, y1)
-    if x0 > x1 or not _any_marked(dirty_cols, float(x0), float(x1), xt0, xt1):
-        return
-    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2,
-     inv) = _tmrp_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
-    if not ok:
-        return
-    k0 = _edge_bound(s0, d0y)
-    k1 = _edge_bound(s1, d1y)
-    k2 = _edge_bound(s2, d2y)
-    m0 = d0x / d0y if k0 != 0 else 0.0
-    m1 = d1x / d1y if k1 != 0 else 0.0
-    m2 = d2x / d2y if k2 != 0 else 0.0
-    ja = ia >> VCODE_SHIFT
-    jb = ib >> VCODE_SHIFT
-    jc = ic >> VCODE_SHIFT
-    iia = ia & VCODE_MASK
-    iib = ib & VCODE_MASK
-    iic = ic & VCODE_MASK
-    va = vals[0, ja, iia]
-    vb = vals[0, jb, iib]
-    vc = vals[0, jc, iic]
-    ba = -s0 * d0y * inv
-    bb = -s1 * d1y * inv
-    bc = -s2 * d2y * inv
-    for y in range(ya, yb + 1):
-        fy = float(y)
-        lo, hi = _narrow(k0, o0x + m0 * (fy - o0y), float(x0), float(x1))
-        lo, hi = _narrow(k1, o1x + m1 * (fy - o1y), lo, hi)
-        lo, hi = _narrow(k2, o2x + m2 * (fy - o2y), lo, hi)
-        if lo > hi:
-            continue
-        r = y - y0
-        ca = s0 * (d0x * (fy - o0y) + d0y * o0x) * inv
-        cb = s1 * (d1x * (fy - o1y) + d1y * o1x) * inv
-        cc = s2 * (d2x * (fy - o2y) + d2y * o2x) * inv
-        for x in range(int(lo), int(hi) + 1):
-            xl = x - xt0
-            if not dirty[r, xl]:
-                continue
-            la = ca + ba * x
-            lb = cb + bb * x
-            lc = cc + bc * x
-            # dominant vertex: argmax lambda, ties to the higher vertex index
-            dom = ia
-            w = la
-            if lb >= w:
-                dom = ib
-                w = lb
-            if lc >= w:
-                dom = ic
-                w = lc
-            key = la * va + lb * vb + lc * vc
-            if phase == _TMRP_REFERENCE:
-                cur = ref_idx[r, xl]
-                if (
-                    cur < 0
-                    or (filter_mode == FILTER_MIN and key < ref_val[r, xl])
-                    or (filter_mode == FILTER_MAX and key > ref_val[r, xl])
-                ):
-                    ref_val[r, xl] = key
-                    ref_idx[r, xl] = dom
-                continue
-            if filter_mode != FILTER_NONE and _not_neighbours(dom, ref_idx[r, xl]):
-                continue
-            _tmrp_accumulate(
-                r, xl, w, dom, key, la, lb, lc, ja, iia, jb, iib, jc, iic, vals, sum_w, sum_v, single_v, count,
-                best_w, best_idx,
-            )  # fmt: skip
+    lo, hi = _block_ranges(v, 2)
+    ulo, uhi = _block_ranges(u, 2)
+    n_rows, n_blocks = lo.shape
+    ranges = np.empty((4, n_rows, n_blocks + 1))
+    for j in range(n_rows):
+        for blk in range(n_blocks):
+            ranges[0, j, blk] = lo[j, blk]
+            ranges[1, j, blk] = hi[j, blk]
+            ranges[2, j, blk] = ulo[j, blk]
+            ranges[3, j, blk] = uhi[j, blk]
+        ranges[0, j, n_blocks] = lo[j].min() if n_blocks > 0 else np.inf
+        ranges[1, j, n_blocks] = hi[j].max() if n_blocks > 0 else -np.inf
+        ranges[2, j, n_blocks] = ulo[j].min() if n_blocks > 0 else np.inf
+        ranges[3, j, n_blocks] = uhi[j].max() if n_blocks > 0 else -np.inf
+    return ranges
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _reaches(ranges: np.ndarray, j: int, blk: int, xt0: int, xt1: int, y0: int, y1: int) -> bool:
+    """Whether block blk (the whole row: blk = n_blocks) of source row j may reach the tile (NaN: it may)."""
+    return not (ranges[1, j, blk] < y0 or ranges[0, j, blk] > y1 or ranges[3, j, blk] < xt0 or ranges[2, j, blk] > xt1)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -1463,92 +1496,58 @@ def _tmrp_corners(idx: np.ndarray, n: int, t: int) -> tuple[int, int, int]:
 
 
 @njit(cache=True, nogil=True)
-def _tmrp_scalar_pass(
-    phase: int,
-    filter_mode: int,
-    u: np.ndarray,
-    v: np.ndarray,
-    vals: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    ulo: np.ndarray,
-    uhi: np.ndarray,
-    y0: int,
-    y1: int,
-    xt0: int,
-    xt1: int,
-    ref_val: np.ndarray,
-    ref_idx: np.ndarray,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_w: np.ndarray,
-    best_idx: np.ndarray,
-    dirty: np.ndarray,
-    dirty_cols: np.ndarray,
-) -> None:
-    """All cells reaching the tile in row-major order, the reference's triangle order within each cell."""
-    hs, ws = u.shape
-    idx = np.empty(4, np.int64)
-    for j in range(hs - 1):
-        for blk in range(lo.shape[1]):
-            if hi[j, blk] < y0 or lo[j, blk] > y1 or uhi[j, blk] < xt0 or ulo[j, blk] > xt1:
-                continue
-            if not _any_marked(dirty_cols, ulo[j, blk], uhi[j, blk], xt0, xt1):
-                continue
-            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
-                n, cu0, cu1 = _valid_corners(u, j, i, idx)
-                if n < 3 or cu1 < xt0 or cu0 > xt1 or not _any_marked(dirty_cols, cu0, cu1, xt0, xt1):
-                    continue
-                for t in range(1 if n == 3 else 4):
-                    pa, pb, pc = _tmrp_corners(idx, n, t)
-                    ja, ia = pa >> VCODE_SHIFT, pa & VCODE_MASK
-                    jb, ib = pb >> VCODE_SHIFT, pb & VCODE_MASK
-                    jc, ic = pc >> VCODE_SHIFT, pc & VCODE_MASK
-                    _tmrp_triangle(
-                        phase, filter_mode, u[ja, ia], v[ja, ia], pa, u[jb, ib], v[jb, ib], pb, u[jc, ic],
-                        v[jc, ic], pc, vals, y0, y1, xt0, xt1, ref_val, ref_idx, sum_w, sum_v, single_v, count,
-                        best_w, best_idx, dirty, dirty_cols,
-                    )  # fmt: skip
-
-
-@njit(cache=True, nogil=True)
 def _tmrp_lane_pass(
     u: np.ndarray,
     v: np.ndarray,
     vals: np.ndarray,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    ulo: np.ndarray,
-    uhi: np.ndarray,
+    ranges: np.ndarray,
     y0: int,
     y1: int,
     xt0: int,
     xt1: int,
+    step: int,
+    sgn: float,
     track_best: bool,
     st: np.ndarray,
+    groups: np.ndarray,
 ) -> None:
-    """The lane pass (see TMRP_ROWS) of every cell reaching the tile, in row-major order."""
+    """
+    One step of the lane pass (see TMRP_ROWS) for every cell reaching the tile, in row-major order.
+
+    The steps after _SUM_ALL only visit cells that may reach a group holding a marked pixel.
+    """
     hs, ws = u.shape
     n_ch = vals.shape[0]
     t = np.empty((4, _TSLOT + 3 * n_ch))
     ti = np.empty((4, 4), np.int64)
     rb = np.empty(TMRP_ROWS * 4 * _RB)
     idx = np.empty(4, np.int64)
+    n_blocks = ranges.shape[2] - 1
+    culled = step != _SUM_ALL
     for j in range(hs - 1):
-        for blk in range(lo.shape[1]):
-            if hi[j, blk] < y0 or lo[j, blk] > y1 or uhi[j, blk] < xt0 or ulo[j, blk] > xt1:
+        if not _reaches(ranges, j, n_blocks, xt0, xt1, y0, y1):
+            continue
+        for blk in range(n_blocks):
+            if not _reaches(ranges, j, blk, xt0, xt1, y0, y1):
+                continue
+            if culled and not _any_marked(
+                groups, ranges[2, j, blk], ranges[3, j, blk], ranges[0, j, blk], ranges[1, j, blk], xt0, xt1, y0, y1
+            ):
                 continue
             for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
                 n, cu0, cu1 = _valid_corners(u, j, i, idx)
                 if n < 3 or cu1 < xt0 or cu0 > xt1:
                     continue
+                if culled:
+                    cv0 = min(v[j, i], v[j, i + 1], v[j + 1, i], v[j + 1, i + 1])  # NaN: no range known
+                    cv1 = max(v[j, i], v[j, i + 1], v[j + 1, i], v[j + 1, i + 1])
+                    if not _any_marked(groups, cu0, cu1, cv0, cv1, xt0, xt1, y0, y1):
+                        continue
                 cell = float(j * ws + i)
                 if n == 4:
                     x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
                     if x0 <= x1:
-                        _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, n_ch, track_best, st, rb)
+                        _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
                     continue
                 n_tri = 0
                 for tr in range(1 if n == 3 else 4):
@@ -1573,7 +1572,7 @@ def _tmrp_lane_pass(
                     ya = min(ya, ti[s, 2])
                     yb = max(yb, ti[s, 3])
                 _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
-                _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, n_ch, track_best, st, rb)
+                _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1584,16 +1583,7 @@ def raster_tmrp(
     filter_mode: int,
     n_threads: int,
     s_state: np.ndarray,
-    s_ref_val: np.ndarray,
-    s_ref_idx: np.ndarray,
-    s_sum_w: np.ndarray,
-    s_sum_v: np.ndarray,
-    s_single_v: np.ndarray,
-    s_count: np.ndarray,
-    s_best_w: np.ndarray,
-    s_best_idx: np.ndarray,
-    s_dirty: np.ndarray,
-    s_dirty_cols: np.ndarray,
+    s_groups: np.ndarray,
     out: np.ndarray,
     best_vertex: np.ndarray,
 ) -> None:
@@ -1603,17 +1593,16 @@ def raster_tmrp(
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
     contributions. out (C, H, W) float64 gets NaN where no contribution survives. best_vertex (H, W) int32 gets
     the flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty), or is
-    (0, 0) and then not tracked. The ``s_*`` arrays are per-thread tile scratch allocated once by the caller:
-    s_state (threads, (LANE_FIELDS + C) * LANE_PLANE) float64, the others (threads, [C,] TMRP_ROWS, TMRP_TILE_COLS) and
-    s_dirty_cols (threads, TMRP_TILE_COLS // DIRTY_COLS).
+    (0, 0) and then not tracked. Per-thread tile scratch, allocated once by the caller: s_state (threads,
+    (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // DIRTY_ROWS, TMRP_TILE_COLS //
+    DIRTY_COLS) bool.
     """
-    ws = u.shape[1]
     height = out.shape[1]
     width = out.shape[2]
     n_ch = vals.shape[0]
     track_best = best_vertex.shape[0] > 0
-    lo, hi = _block_ranges(v, 2)
-    ulo, uhi = _block_ranges(u, 2)
+    sgn = 1.0 if filter_mode == FILTER_MIN else (-1.0 if filter_mode == FILTER_MAX else 0.0)
+    ranges = _tmrp_ranges(u, v)
     n_bands = (height + TMRP_ROWS - 1) // TMRP_ROWS
     n_tiles = (width + TMRP_TILE_COLS - 1) // TMRP_TILE_COLS
     for item in prange(n_bands * n_tiles):
@@ -1626,82 +1615,67 @@ def raster_tmrp(
         rows = y1 - y0 + 1
         cols = xt1 - xt0 + 1
         st = s_state[tid]
-        dirty = s_dirty[tid]
-        dirty_cols = s_dirty_cols[tid]
-        _lane_reset(st, rows, cols, n_ch)
-        _tmrp_lane_pass(u, v, vals, lo, hi, ulo, uhi, y0, y1, xt0, xt1, track_best, st)
-        if _mark(st, rows, cols, filter_mode != FILTER_NONE, dirty, dirty_cols):
-            ref_val = s_ref_val[tid]
-            ref_idx = s_ref_idx[tid]
-            sum_w = s_sum_w[tid]
-            sum_v = s_sum_v[tid]
-            single_v = s_single_v[tid]
-            count = s_count[tid]
-            best_w = s_best_w[tid]
-            best_idx = s_best_idx[tid]
-            for r in range(rows):
-                for xl in range(cols):
-                    if dirty[r, xl]:
-                        ref_idx[r, xl] = -1
-                        sum_w[r, xl] = 0.0
-                        count[r, xl] = 0
-                        best_w[r, xl] = 0.0
-                        best_idx[r, xl] = -1
-                        for c in range(n_ch):
-                            sum_v[c, r, xl] = 0.0
-            for phase in (_TMRP_REFERENCE, _TMRP_ACCUMULATE):
-                if phase == _TMRP_REFERENCE and filter_mode == FILTER_NONE:
-                    continue
-                _tmrp_scalar_pass(
-                    phase, filter_mode, u, v, vals, lo, hi, ulo, uhi, y0, y1, xt0, xt1, ref_val, ref_idx, sum_w,
-                    sum_v, single_v, count, best_w, best_idx, dirty, dirty_cols,
-                )  # fmt: skip
-            _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
-            _finish_marked(
-                dirty, dirty_cols, rows, cols, y0, xt0, ws, track_best, sum_w, sum_v, single_v, count, best_idx, out,
-                best_vertex,
-            )  # fmt: skip
-        else:
-            _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
+        groups = s_groups[tid]
+        _lane_reset(st, rows, cols, n_ch, track_best)
+        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _SUM_ALL, sgn, track_best, st, groups)
+        if _mark(st, rows, cols, n_ch, sgn != 0.0, groups):
+            if sgn != 0.0:
+                _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _REFERENCE, sgn, track_best, st, groups)
+            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _KEEP, sgn, track_best, st, groups)
+        _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
 
 
 @njit(cache=True, nogil=True)
-def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int) -> None:
-    """Empty the lane-pass state of a tile's rows x cols (and the spare columns)."""
+def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int, track_best: bool) -> None:
+    """
+    Empty the planes the _SUM_ALL step adds to, for a tile's rows x cols.
+
+    The others are set by _mark where they are read; the spare columns are never read.
+    """
     for f in range(LANE_FIELDS + n_ch):
+        if f in (_F_MARK, _F_RV, _F_RI, _F_RJ) or (f in (_F_BW, _F_BV) and not track_best):
+            continue
         fill = -1.0 if f in (_F_CELL, _F_BV) else 0.0
         for r in range(rows):
             at = np.uint64(f * LANE_PLANE + r * _STRIDE)
-            for k in range(cols + _LANE_PAD):
+            for k in range(cols):
                 st[at + np.uint64(k)] = fill
 
 
 @njit(cache=True, nogil=True)
-def _mark(st: np.ndarray, rows: int, cols: int, filtered: bool, dirty: np.ndarray, dirty_cols: np.ndarray) -> bool:
+def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, groups: np.ndarray) -> bool:
     """
-    Mark the pixels the scalar passes re-do: a single contribution, or (filtered) contributions of several cells.
+    Mark the pixels the _REFERENCE and _KEEP steps re-do, and empty their sums.
 
-    Fills dirty (TMRP_ROWS, TMRP_TILE_COLS) and its column groups dirty_cols; returns whether any pixel is marked.
+    Marked: a single contribution (its value is its own, not w·val / w), or (filtered) contributions from more than
+    one cell. Fills the marked plane and groups (see DIRTY_ROWS); returns whether any pixel is marked.
     """
-    dirty_cols[:] = False
+    groups[:] = False
     any_marked = False
+    f_n = np.uint64(_F_N * LANE_PLANE)
+    f_mark = np.uint64(_F_MARK * LANE_PLANE)
     for r in range(rows):
-        ur = np.uint64(r)
         at = np.uint64(r * _STRIDE)
-        n_marked = 0
+        n_marked = 0.0
         for xl in range(cols):
             p = at + np.uint64(xl)
-            m = (st[np.uint64(_F_N * LANE_PLANE) + p] == 1.0) | (
-                filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0)
-            )
-            dirty[ur, np.uint64(xl)] = m
-            n_marked += m
-        if n_marked == 0:
+            m = (st[f_n + p] == 1.0) | (filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0))
+            st[f_mark + p] = 1.0 if m else 0.0
+            n_marked += 1.0 if m else 0.0
+        if n_marked == 0.0:
             continue
         any_marked = True
         for xl in range(cols):
-            if dirty[r, xl]:
-                dirty_cols[xl // DIRTY_COLS] = True
+            p = at + np.uint64(xl)
+            if st[f_mark + p] > 0.0:
+                groups[r // DIRTY_ROWS, xl // DIRTY_COLS] = True
+                st[p] = 0.0
+                st[f_n + p] = 0.0
+                st[np.uint64(_F_BW * LANE_PLANE) + p] = 0.0
+                st[np.uint64(_F_BV * LANE_PLANE) + p] = -1.0
+                st[np.uint64(_F_RV * LANE_PLANE) + p] = np.inf
+                for c in range(n_ch):
+                    st[np.uint64((LANE_FIELDS + c) * LANE_PLANE) + p] = 0.0
     return any_marked
 
 
@@ -1716,63 +1690,25 @@ def _finish_lanes(
     out: np.ndarray,
     best_vertex: np.ndarray,
 ) -> None:
-    """A tile's output from the lane-pass sums: Σw·val / Σw, NaN where empty (marked pixels are overwritten)."""
+    """A tile's output: NaN where empty, the kept contribution's own value where one, else Σw·val / Σw."""
+    n_ch = out.shape[0]
     for r in range(rows):
         uy = np.uint64(y0 + r)
         at = np.uint64(r * _STRIDE)
-        for c in range(out.shape[0]):
+        for c in range(n_ch):
             sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE) + at
+            sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE) + at
             uc = np.uint64(c)
             for xl in range(cols):
                 ux = np.uint64(xt0 + xl)
                 p = at + np.uint64(xl)
-                sw = st[p]
-                out[uc, uy, ux] = st[sv_at + np.uint64(xl)] / sw if sw > 0.0 else math.nan
+                n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
+                out[uc, uy, ux] = val if n > 0.0 else math.nan
         if track_best:
             for xl in range(cols):
                 p = at + np.uint64(xl)
                 best_vertex[uy, np.uint64(xt0 + xl)] = np.int32(st[np.uint64(_F_BV * LANE_PLANE) + p])
-
-
-@njit(cache=True, nogil=True, error_model='numpy')
-def _finish_marked(
-    dirty: np.ndarray,
-    dirty_cols: np.ndarray,
-    rows: int,
-    cols: int,
-    y0: int,
-    xt0: int,
-    ws: int,
-    track_best: bool,
-    sum_w: np.ndarray,
-    sum_v: np.ndarray,
-    single_v: np.ndarray,
-    count: np.ndarray,
-    best_idx: np.ndarray,
-    out: np.ndarray,
-    best_vertex: np.ndarray,
-) -> None:
-    """The marked pixels' output from the scalar passes' sums (one contribution: its own value)."""
-    for q in range(dirty_cols.shape[0]):
-        if not dirty_cols[q]:
-            continue
-        for r in range(rows):
-            y = y0 + r
-            for xl in range(q * DIRTY_COLS, min(cols, (q + 1) * DIRTY_COLS)):
-                if not dirty[r, xl]:
-                    continue
-                x = xt0 + xl
-                n = count[r, xl]
-                if track_best:
-                    code = best_idx[r, xl]
-                    best_vertex[y, x] = -1 if code < 0 else (code >> VCODE_SHIFT) * ws + (code & VCODE_MASK)
-                for c in range(out.shape[0]):
-                    if n == 0:
-                        out[c, y, x] = math.nan
-                    elif n == 1:
-                        out[c, y, x] = single_v[c, r, xl]
-                    else:
-                        out[c, y, x] = sum_v[c, r, xl] / sum_w[r, xl]
 
 
 @njit(cache=True, nogil=True, parallel=True)

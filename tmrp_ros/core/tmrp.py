@@ -68,22 +68,13 @@ class TmrpScratch:
     """Per-thread tile scratch of the TMRP kernel (see :data:`._raster.TMRP_ROWS`), allocated once per channel count."""
 
     def __init__(self, n_channels: int, threads: int) -> None:
-        """Allocate the lane-pass state and the scalar passes' (threads, ..., TMRP_ROWS, TMRP_TILE_COLS) buffers."""
+        """Allocate the lane-pass state and the map of marked pixels of each thread."""
         t, r, w, c = threads, _raster.TMRP_ROWS, _raster.TMRP_TILE_COLS, n_channels
         self.key = (n_channels, threads)
         self.threads = threads
         self.arrays = (
-            np.empty((t, (_raster.LANE_FIELDS + c) * _raster.LANE_PLANE)),  # lane-pass state
-            np.empty((t, r, w)),  # reference value
-            np.empty((t, r, w), np.int64),  # reference dominant vertex (code, see _raster.VCODE_SHIFT)
-            np.empty((t, r, w)),  # sum of weights
-            np.empty((t, c, r, w)),  # sums of weighted values
-            np.empty((t, c, r, w)),  # value of the first contribution
-            np.empty((t, r, w), np.int32),  # contribution count
-            np.empty((t, r, w)),  # heaviest weight
-            np.empty((t, r, w), np.int64),  # its dominant vertex (code)
-            np.empty((t, r, w), np.bool_),  # re-done by the scalar passes
-            np.empty((t, w // _raster.DIRTY_COLS), np.bool_),  # column groups that hold such pixels
+            np.empty((t, (_raster.LANE_FIELDS + 2 * c) * _raster.LANE_PLANE)),  # lane-pass state
+            np.empty((t, r // _raster.DIRTY_ROWS, w // _raster.DIRTY_COLS), np.bool_),  # groups of marked pixels
         )
 
     def run(

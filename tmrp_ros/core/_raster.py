@@ -1586,6 +1586,8 @@ def raster_tmrp(
     s_groups: np.ndarray,
     out: np.ndarray,
     best_vertex: np.ndarray,
+    plane0: np.ndarray,
+    conv: np.ndarray,
 ) -> None:
     """
     The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
@@ -1593,7 +1595,8 @@ def raster_tmrp(
     Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
     contributions. out (C, H, W) float64 gets NaN where no contribution survives. best_vertex (H, W) int32 gets
     the flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty), or is
-    (0, 0) and then not tracked. Per-thread tile scratch, allocated once by the caller: s_state (threads,
+    (0, 0) and then not tracked. plane0 (H, W) of any numeric dtype, unless (0, 0), takes channel 0 instead of out[0],
+    converted as finish_plane converts with conv = (scale, round (0 or 1), lo, hi, fill). Per-thread tile scratch, allocated once by the caller: s_state (threads,
     (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // DIRTY_ROWS, TMRP_TILE_COLS //
     DIRTY_COLS) bool.
     """
@@ -1622,7 +1625,7 @@ def raster_tmrp(
             if sgn != 0.0:
                 _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _REFERENCE, sgn, track_best, st, groups)
             _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _KEEP, sgn, track_best, st, groups)
-        _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex)
+        _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
 
 
 @njit(cache=True, nogil=True)
@@ -1689,9 +1692,17 @@ def _finish_lanes(
     track_best: bool,
     out: np.ndarray,
     best_vertex: np.ndarray,
+    plane0: np.ndarray,
+    conv: np.ndarray,
 ) -> None:
-    """A tile's output: NaN where empty, the kept contribution's own value where one, else Σw·val / Σw."""
+    """
+    A tile's output: NaN where empty, the kept contribution's own value where one, else Σw·val / Σw.
+
+    Channel 0 goes to plane0 instead of out[0] unless plane0 is (0, 0), converted as _convert says.
+    """
     n_ch = out.shape[0]
+    direct = plane0.shape[0] > 0
+    scale, round_int, lo, hi, fill = conv[0], conv[1] > 0.0, conv[2], conv[3], conv[4]
     for r in range(rows):
         uy = np.uint64(y0 + r)
         at = np.uint64(r * _STRIDE)
@@ -1699,6 +1710,15 @@ def _finish_lanes(
             sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE) + at
             sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE) + at
             uc = np.uint64(c)
+            if c == 0 and direct:
+                for xl in range(cols):
+                    p = at + np.uint64(xl)
+                    n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                    val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
+                    plane0[uy, np.uint64(xt0 + xl)] = _convert(
+                        val if n > 0.0 else math.nan, scale, round_int, lo, hi, fill
+                    )
+                continue
             for xl in range(cols):
                 ux = np.uint64(xt0 + xl)
                 p = at + np.uint64(xl)
@@ -1709,6 +1729,16 @@ def _finish_lanes(
             for xl in range(cols):
                 p = at + np.uint64(xl)
                 best_vertex[uy, np.uint64(xt0 + xl)] = np.int32(st[np.uint64(_F_BV * LANE_PLANE) + p])
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _convert(val: float, scale: float, round_int: bool, lo: float, hi: float, fill: float) -> float:
+    """Scale val; NaN -> fill; when round_int rounded half up, and outside [lo, hi] -> fill."""
+    scaled = val * scale
+    if round_int:
+        r = math.floor(scaled + 0.5)
+        return r if (r >= lo) & (r <= hi) else fill
+    return fill if math.isnan(scaled) else scaled
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -1723,11 +1753,4 @@ def finish_plane(
     height, width = src.shape
     for y in prange(height):
         for x in range(width):
-            val = src[y, x] * scale
-            if math.isnan(val):
-                out[y, x] = fill
-            elif round_int:
-                r = math.floor(val + 0.5)
-                out[y, x] = r if (r >= lo and r <= hi) else fill
-            else:
-                out[y, x] = val
+            out[y, x] = _convert(src[y, x], scale, round_int, lo, hi, fill)

@@ -432,11 +432,9 @@ class Registration:
             self._tmrp_scratch = TmrpScratch(n_ch, self._threads)
         # the heaviest contribution's vertex is only tracked for nearest channels
         ids = self._ids if len(linear) < len(chans) else self._ids[:0, :0]
-        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, ids)
-        if depth_dtype == np.uint16:
-            _raster.finish_plane(self._tmrp_out[0], 1000.0, True, 1.0, 65535.0, 0.0, out_depth)
-        else:
-            _raster.finish_plane(self._tmrp_out[0], 1.0, False, 0.0, 0.0, math.nan, out_depth)
+        # depth straight into its output: uint16 mm rounded half up (0 and > 65535 mm invalid) or float metres
+        conv = (1000.0, True, 1.0, 65535.0, 0.0) if depth_dtype == np.uint16 else (1.0, False, 0.0, 0.0, math.nan)
+        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, ids, out_depth, conv)
         for name, chan in chans.items():
             if name in linear:
                 out_chans[name] = _finish_channel(self._tmrp_out[linear.index(name) + 1], chan.dtype)

@@ -22,7 +22,7 @@ Where the reference has bugs (its §10) this does it right:
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numba
 import numpy as np
@@ -85,9 +85,19 @@ class TmrpScratch:
         mode: int,
         out: NDArray[np.float64],
         best_vertex: NDArray[np.int32],
+        plane0: NDArray[Any] | None = None,
+        conv: tuple[float, bool, float, float, float] = (1.0, False, 0.0, 0.0, math.nan),
     ) -> None:
-        """Run the kernel into out (C, H, W) and best_vertex (H, W), or (0, 0) not to track it."""
-        _raster.raster_tmrp(u, v, vals, mode, self.threads, *self.arrays, out, best_vertex)
+        """
+        Run the kernel into out (C, H, W) and best_vertex (H, W), or (0, 0) not to track it.
+
+        With plane0 (H, W), channel 0 goes there instead, converted as :func:`._raster.finish_plane` does with
+        conv = (scale, round to integers, lo, hi, fill).
+        """
+        target = np.empty((0, 0)) if plane0 is None else plane0
+        _raster.raster_tmrp(
+            u, v, vals, mode, self.threads, *self.arrays, out, best_vertex, target, np.array(conv, np.float64)
+        )
 
 
 def check_target_size(height: int, width: int, max_pixels: int) -> None:

@@ -1,0 +1,127 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The TMRP kernel against a plain per-pixel contribution-list implementation of the reference semantics.
+
+The kernel sums every contribution in vector lanes and re-does only the pixels whose contributions come from more
+than one cell (or are a single one) with the exact filter; these meshes make many such pixels (a fold of one surface
+over another, raster-distant one, invalid corners, sub-pixel and stretched cells) across the kernel's tile, band and
+marked-group boundaries, so a wrong shortcut shows as a wrong pixel.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+import pytest
+
+from tmrp_ros.core import _raster
+from tmrp_ros.core.tmrp import TmrpScratch
+
+
+def _reference(
+    u: np.ndarray, v: np.ndarray, vals: np.ndarray, height: int, width: int, mode: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's contribution lists (tmrp-reference.md §2-5, exact barycentrics): out (C, H, W), best_vertex."""
+    hs, ws = u.shape
+    lists: dict[tuple[int, int], list[tuple[float, int, int, np.ndarray]]] = {}
+    for j in range(hs - 1):
+        for i in range(ws - 1):
+            corners = [
+                (jj, ii) for jj, ii in ((j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1)) if not np.isnan(u[jj, ii])
+            ]
+            if len(corners) < 3:
+                continue
+            tris = [corners] if len(corners) == 3 else [[corners[(t + k) % 4] for k in range(3)] for t in range(4)]
+            for tri in tris:
+                px = np.array([u[c] for c in tri])
+                py = np.array([v[c] for c in tri])
+                area = (px[1] - px[0]) * (py[2] - py[0]) - (py[1] - py[0]) * (px[2] - px[0])
+                if area == 0.0:
+                    continue
+                xs = range(max(math.ceil(px.min()), 0), min(math.floor(px.max()), width - 1) + 1)
+                for y in range(max(math.ceil(py.min()), 0), min(math.floor(py.max()), height - 1) + 1):
+                    for x in xs:
+                        lam = (
+                            np.array(
+                                [
+                                    (px[(k + 2) % 3] - px[(k + 1) % 3]) * (y - py[(k + 1) % 3])
+                                    - (py[(k + 2) % 3] - py[(k + 1) % 3]) * (x - px[(k + 1) % 3])
+                                    for k in range(3)
+                                ]
+                            )
+                            / area
+                        )
+                        if lam.min() < 0.0:
+                            continue
+                        k = max(range(3), key=lambda k: (lam[k], k))
+                        val = np.array([sum(lam[m] * vals[c][tri[m]] for m in range(3)) for c in range(len(vals))])
+                        lists.setdefault((y, x), []).append((lam[k], tri[k][0], tri[k][1], val))
+    out = np.full((len(vals), height, width), np.nan)
+    best = np.full((height, width), -1, np.int32)
+    for (y, x), contribs in lists.items():
+        kept = contribs
+        if mode != _raster.FILTER_NONE:
+            keys = [c[3][0] for c in contribs]
+            ref = contribs[int(np.argmin(keys) if mode == _raster.FILTER_MIN else np.argmax(keys))]
+            kept = [c for c in contribs if abs(c[1] - ref[1]) <= 1 and abs(c[2] - ref[2]) <= 1]
+        out[:, y, x] = kept[0][3] if len(kept) == 1 else sum(c[0] * c[3] for c in kept) / sum(c[0] for c in kept)
+        heaviest = max(range(len(kept)), key=lambda n: (kept[n][0], -n))
+        best[y, x] = kept[heaviest][1] * ws + kept[heaviest][2]
+    return out, best
+
+
+def _folded_mesh(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A jittered 12 x 6 px source raster folded over itself, with invalid corners, and two channels (V, another)."""
+    rng = np.random.default_rng(seed)
+    hs, ws = 16, 64
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(float)
+    u = ii * 11.7 - 20.0 + rng.uniform(-3.0, 3.0, (hs, ws))
+    v = jj * 6.3 - 5.0 + rng.uniform(-2.0, 2.0, (hs, ws))
+    depth = 3.0 + rng.uniform(-0.2, 0.2, (hs, ws))
+    # a near patch shifted left over far raster-distant cells (a fold: foreground over background)
+    near = (ii >= 20) & (ii < 36) & (jj >= 3) & (jj < 12)
+    u[near] -= 60.0
+    depth[near] = 1.0 + rng.uniform(-0.1, 0.1, near.sum())
+    # a few sub-pixel cells and a stretched one
+    u[8, 45:48] = u[8, 45] + rng.uniform(0.0, 0.3, 3)
+    v[13, 50] += 40.0
+    invalid = rng.uniform(size=(hs, ws)) < 0.04
+    u[invalid] = np.nan
+    v[invalid] = np.nan
+    vals = np.stack([depth, rng.uniform(0.0, 100.0, (hs, ws))])
+    return u, v, vals
+
+
+@pytest.mark.parametrize('mode', [_raster.FILTER_NONE, _raster.FILTER_MIN, _raster.FILTER_MAX])
+@pytest.mark.parametrize('seed', [1, 2])
+def test_kernel_equals_contribution_lists(mode: int, seed: int) -> None:
+    """Every pixel, every channel and the heaviest contribution's vertex equal the reference's (to rounding)."""
+    u, v, vals = _folded_mesh(seed)
+    height, width = 90, 700  # more than one tile (TMRP_TILE_COLS) wide and band (TMRP_ROWS) tall
+    assert width > _raster.TMRP_TILE_COLS
+    assert height > _raster.TMRP_ROWS
+    want, want_best = _reference(u, v, vals, height, width, mode)
+    threads = numba.get_num_threads()
+    out = np.empty((2, height, width))
+    best = np.empty((height, width), np.int32)
+    TmrpScratch(2, threads).run(u, v, vals, mode, out, best)
+    np.testing.assert_array_equal(np.isnan(out), np.isnan(want))
+    np.testing.assert_allclose(out, want, rtol=1e-9, atol=1e-9)
+    np.testing.assert_array_equal(best, want_best)
+    # the fold makes the filter matter on many pixels (those the kernel re-does exactly), so its shortcut is tested
+    assert np.isfinite(want[0]).sum() > 20_000
+    if mode != _raster.FILTER_NONE:
+        unfiltered = np.empty((2, height, width))
+        TmrpScratch(2, threads).run(u, v, vals, _raster.FILTER_NONE, unfiltered, best)
+        assert (np.abs(unfiltered[0] - out[0]) > 1e-6).sum() > 1000
+    # without tracking the heaviest vertex, and with depth straight into uint16 mm: the same values
+    plain = np.empty((2, height, width))
+    mm = np.empty((height, width), np.uint16)
+    TmrpScratch(2, threads).run(
+        u, v, vals, mode, plain, np.empty((0, 0), np.int32), mm, (1000.0, True, 1.0, 65535.0, 0.0)
+    )
+    np.testing.assert_array_equal(plain[1], out[1])
+    np.testing.assert_array_equal(mm, np.where(np.isnan(out[0]), 0, np.floor(out[0] * 1000.0 + 0.5)).astype(np.uint16))

@@ -1581,7 +1581,6 @@ def raster_tmrp(
     v: np.ndarray,
     vals: np.ndarray,
     filter_mode: int,
-    n_threads: int,
     s_state: np.ndarray,
     s_groups: np.ndarray,
     out: np.ndarray,
@@ -1608,9 +1607,13 @@ def raster_tmrp(
     ranges = _tmrp_ranges(u, v)
     n_bands = (height + TMRP_ROWS - 1) // TMRP_ROWS
     n_tiles = (width + TMRP_TILE_COLS - 1) // TMRP_TILE_COLS
-    for item in prange(n_bands * n_tiles):
+    n_items = n_bands * n_tiles
+    stride = _spread_stride(n_items)
+    for k in prange(n_items):
         tid = numba.get_thread_id()  # type: ignore[attr-defined]
-        band = _band_of(np.int64(item // n_tiles), n_bands, n_threads)
+        # a static schedule gives each thread a contiguous run of k: spread it over the whole image
+        item = (k * stride) % n_items
+        band = item // n_tiles
         y0 = np.int64(band * TMRP_ROWS)
         y1 = np.int64(min(height, y0 + TMRP_ROWS) - 1)
         xt0 = np.int64((item % n_tiles) * TMRP_TILE_COLS)
@@ -1626,6 +1629,19 @@ def raster_tmrp(
                 _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _REFERENCE, sgn, track_best, st, groups)
             _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _KEEP, sgn, track_best, st, groups)
         _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
+
+
+@njit(cache=True, nogil=True)
+def _spread_stride(n: int) -> int:
+    """A stride coprime to n near n / golden ratio: k -> k * stride % n permutes 0..n-1 and spreads any run of k."""
+    stride = max(1, int(n * 0.618))
+    while True:
+        a, b = stride, n
+        while b:
+            a, b = b, a % b
+        if a == 1:
+            return stride
+        stride += 1
 
 
 @njit(cache=True, nogil=True)

@@ -95,9 +95,7 @@ class TmrpScratch:
         conv = (scale, round to integers, lo, hi, fill).
         """
         target = np.empty((0, 0)) if plane0 is None else plane0
-        _raster.raster_tmrp(
-            u, v, vals, mode, self.threads, *self.arrays, out, best_vertex, target, np.array(conv, np.float64)
-        )
+        _raster.raster_tmrp(u, v, vals, mode, *self.arrays, out, best_vertex, target, np.array(conv, np.float64))
 
 
 def check_target_size(height: int, width: int, max_pixels: int) -> None:

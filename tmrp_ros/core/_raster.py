@@ -20,11 +20,12 @@ windings are accepted (the sign of the area is normalised per triangle, never gu
 Degenerate (zero-area) triangles are skipped. Inside tests are closed (edges and vertices count as inside): the
 z-buffer resolves double coverage with a strict test, first writer wins, and the TMRP blend wants it (paper).
 
-**Parallelism.** The target rows are cut into bands; each thread owns whole bands and draws every triangle that
-reaches into its band, so writes never race and the result does not depend on the thread count. Within a band,
-triangles are drawn in raster order of the source cells, which is also the TMRP reference's insertion order. A
-band's scratch (the z-buffer's 1/Z, TMRP's per-pixel sums) is per thread, indexed by numba's thread id, so callers
-size it for numba's current thread count (:class:`.registration.Registration` re-sizes it when that changes).
+**Parallelism.** The target rows are cut into bands (TMRP: tiles of a band's rows and TMRP_TILE_COLS columns); each
+thread owns whole bands and draws every triangle that reaches into its band, so writes never race and the result
+does not depend on the thread count. Within a band, triangles are drawn in raster order of the source cells, which
+is also the TMRP reference's insertion order. A band's scratch (the z-buffer's 1/Z, TMRP's lane-pass state) is per
+thread, indexed by numba's thread id, so callers size it for numba's current thread count
+(:class:`.registration.Registration` re-sizes it when that changes).
 """
 
 from __future__ import annotations

@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--experiment', type=int, default=1, choices=(1, 2))
     parser.add_argument('--rate', type=float, default=10.0, help='publisher rate, Hz')
     parser.add_argument('--method', default='zbuffer', choices=('zbuffer', 'tmrp', 'splat'))
-    parser.add_argument('--startup-timeout', type=float, default=180.0)
+    parser.add_argument('--startup-timeout', type=float, default=300.0)
     args = parser.parse_args(argv)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)

@@ -58,6 +58,11 @@ def ros_node(ros_env: dict[str, str]) -> Iterator[Any]:
         rclpy.try_shutdown(context=ctx)
 
 
+#: Seconds a node may take to start: with an empty numba cache (a fresh clone whose core tests have not run) it
+#: compiles every kernel first, about 2.5 minutes on our machines.
+STARTUP_S = 300.0
+
+
 def spin_until(node: Any, done: Callable[[], bool], timeout: float) -> bool:
     """Spin ``node`` until ``done()`` or ``timeout`` seconds; returns done()."""
     from rclpy.executors import SingleThreadedExecutor

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 
-from test.ros.conftest import spin_until
+from test.ros.conftest import STARTUP_S, spin_until
 from tmrp_ros import msgconv
 from tmrp_ros.bag import register_bag
 from tmrp_ros.bag_fixtures import write_synthetic_bag
@@ -80,7 +80,7 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
     with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         # ready once its subscriptions exist (made after the kernels are warm) and our subscriptions are matched
         # with its outputs: the node is lazy and skips frames nobody listens to
-        assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, 120.0)
+        assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, STARTUP_S)
         assert spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs), 30.0)
         spin_until(ros_node, lambda: False, 0.5)
         player = subprocess.Popen(

@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import pytest
 
-from test.ros.conftest import spin_until
+from test.ros.conftest import STARTUP_S, spin_until
 from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration
 from tmrp_ros.launching import config_path, ros_process
@@ -25,7 +25,6 @@ pytestmark = [pytest.mark.ros, pytest.mark.slow]
 
 SMALL = ['-p', 'source_width:=160', '-p', 'target_width:=640', '-p', 'cache_frames:=3', '-p', 'publish_rgb:=false']
 NODE = ['--params-file', str(config_path('synthetic.yaml')), '-p', "channels:=['ir']"]
-STARTUP_S = 120.0
 
 
 def _stamp(msg: Any) -> int:

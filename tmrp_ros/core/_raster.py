@@ -1425,6 +1425,9 @@ def _any_marked(
     if not (ya <= yb):
         ya = float(y0)
         yb = float(y1)
+    if xb < xt0 or xa > xt1 or yb < y0 or ya > y1:
+        return False
+    # clipped to the tile before any conversion to int (a range may reach far beyond the image)
     qa = (int(max(xa, float(xt0))) - xt0) // DIRTY_COLS
     qb = (int(min(xb, float(xt1))) - xt0) // DIRTY_COLS
     ra = (int(max(ya, float(y0))) - y0) // DIRTY_ROWS

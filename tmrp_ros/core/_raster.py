@@ -754,16 +754,17 @@ def raster_splat(
 
 
 # ---------------------------------------------------------------------------------------------------------- TMRP
-#: TMRP works on tiles of TMRP_ROWS target rows by TMRP_TILE_COLS columns, each owned by one thread. It runs in two
-#: steps. The lane pass draws every cell's triangles together in vector lanes (one lane per target column, all of a
-#: cell's triangles per lane, in the reference's order) and sums *every* contribution: Σw, Σw·val per channel, the
-#: count, the first source cell and whether a second cell contributed, and, when asked, the heaviest
-#: contribution's dominant vertex. Where all contributions come from one cell, all their dominant vertices are
-#: corners of that cell, so every one of them lies in the 3x3 window of whichever is the reference: the min/max
-#: filter keeps them all and those sums are the result. The rest (pixels covered by more than one cell, about 1 %
-#: of the covered pixels: silhouettes, folds, edges through pixel centres) and pixels with a single contribution
-#: (whose value is that contribution's own, not w·val / w) are marked and re-done exactly by the scalar passes:
-#: first the reference (first min/max of V) of each marked pixel, then the sums of the contributions in its window.
+#: TMRP works on tiles of TMRP_ROWS target rows by TMRP_TILE_COLS columns, each owned by one thread, in vector lanes
+#: (one lane per target column, all four triangle slots of a source cell per lane, in the reference's order). Step
+#: _SUM_ALL sums *every* contribution: Σw, Σw·val per channel, the count, the first source cell and whether a second
+#: cell contributed, and, when asked, the heaviest contribution's dominant vertex. Where all contributions come from
+#: one cell, all their dominant vertices are corners of that cell, so every one of them lies in the 3x3 window of
+#: whichever is the reference: the min/max filter keeps them all and those sums are the result. The rest (pixels
+#: covered by more than one cell, about 1 % of the covered pixels at the paper's sizes: silhouettes, folds, edges
+#: through pixel centres) and pixels with a single contribution (whose value is that contribution's own, not
+#: w·val / w) are marked, and two more steps re-do them exactly, visiting only the cells that reach a marked group:
+#: _REFERENCE finds each marked pixel's first min (max) of V and its dominant vertex, _KEEP sums the contributions
+#: in that vertex's window.
 TMRP_ROWS = 32
 TMRP_TILE_COLS = 512
 #: The lane pass runs whole vectors of 4 lanes, so a tile row has this many spare columns.
@@ -797,7 +798,7 @@ _KEEP = 2
 _TSLOT = 40
 #: Row scratch of the lane pass: per slot, lo, hi (lane units), and the three barycentric row offsets.
 _RB = 5
-#: Granularity of the per-tile map of marked pixels (rows, columns): the scalar passes skip triangles outside it.
+#: Granularity of the per-tile map of marked pixels (rows, columns): _REFERENCE and _KEEP skip cells outside it.
 DIRTY_ROWS = 8
 DIRTY_COLS = 8
 

@@ -71,7 +71,7 @@ def test_depth_is_the_same_with_and_without_channels(source: tuple[int, int], ta
     np.testing.assert_array_equal(alone, with_ir)
 
 
-@pytest.mark.parametrize('method', ['zbuffer', 'splat'])
+@pytest.mark.parametrize('method', ['zbuffer', 'splat', 'tmrp'])
 def test_result_does_not_depend_on_the_thread_count(method: str) -> None:
     """Per-thread band buffers follow numba's thread count: built on one thread, run on all (and the reverse)."""
     src, dst, t = syn.camera_pair((160, 144), (640, 360))
@@ -87,6 +87,6 @@ def test_result_does_not_depend_on_the_thread_count(method: str) -> None:
     finally:
         numba.set_num_threads(threads)
     one_on_all = reg_one.register(frame.depth_mm).depth
-    assert (both > 0).mean() > 0.05  # the splat fills ~9 %, the z-buffer ~75 %
+    assert (both > 0).mean() > 0.05  # the splat fills ~9 %, the z-buffer and tmrp ~75 %
     for depth in (one, all_on_one, one_on_all):
         np.testing.assert_array_equal(both, depth)

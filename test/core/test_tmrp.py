@@ -103,6 +103,28 @@ def test_filter_keeps_raster_neighbours_of_the_reference() -> None:
     np.testing.assert_allclose(tmrp(x, y, v, rx, ry, 5, 9, 'min'), tmrp(x, y, v, rx, ry, 5, 9, 'none'))
 
 
+def test_min_ties_go_to_the_first_contribution() -> None:
+    """
+    An exact tie of the min between two raster-distant surfaces goes to the first: its window decides.
+
+    Both cells cover the same 4 x 4 px square (triangle areas 8, so every barycentric is an exact multiple of 1/8).
+    The first cell is 1 everywhere; the second, later in raster order, is 1 except its bottom-right corner, so in
+    its top-left triangle it ties at 1 and elsewhere it is larger. The first 1 is the reference: only the first
+    cell's contributions are kept and the result is exactly 1; a reference moved to the tie would give more than 1.
+    """
+    first = _grid([0.0, 4.0], [0.0, 4.0], np.ones((2, 2)))
+    second = _grid([0.0, 4.0], [0.0, 4.0], [[1.0, 1.0], [1.0, 3.0]])
+    x = np.concatenate([first[0], second[0]])
+    y = np.concatenate([first[1], second[1]])
+    v = np.concatenate([first[2], second[2]])
+    rx = np.concatenate([first[3], second[3] + 10])
+    ry = np.concatenate([first[4], second[4]])
+    out = tmrp(x, y, v, rx, ry, 5, 5, 'min')
+    assert out[1, 1] == 1.0  # inside the second cell's tying triangle
+    np.testing.assert_array_equal(out, 1.0)
+    assert tmrp(x, y, v, rx, ry, 5, 5, 'none')[1, 1] > 1.0  # the second cell does contribute there
+
+
 def test_invalid_points_leave_gaps_and_nan_is_absent() -> None:
     """An absent (or NaN) cell removes its triangles: only the other cells' triangles draw."""
     x, y, v, rx, ry = _grid([0.0, 2.0, 4.0], [0.0, 2.0, 4.0], np.ones((3, 3)))

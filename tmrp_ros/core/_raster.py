@@ -194,6 +194,34 @@ def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
 
 # ---------------------------------------------------------------------------------------------------------- z-buffer
 @njit(cache=True, nogil=True, inline='always')
+def _orient(s0: float, s1: float, s2: float, area: float) -> tuple[bool, float, float, float, float]:
+    """(ok, s0, s1, s2, area): edge signs and area normalised to a positive area; ok False when degenerate."""
+    ok = area != 0.0 and math.isfinite(area)
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    return ok, s0, s1, s2, area
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _oriented_edges(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float
+) -> tuple[
+    bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+    float,
+]:  # fmt: skip
+    """
+    Canonical edges b->c, c->a, a->b of a triangle (see _edge_setup), signs normalised to a positive area.
+
+    Returns (ok, o0x, o0y, d0x, d0y, s0, o1x, ..., s2, area); ok is False for a degenerate triangle.
+    """
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    ok, s0, s1, s2, area = _orient(s0, s1, s2, s2 * (d2x * (cy - o2y) - d2y * (cx - o2x)))
+    return ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, area
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _z_setup(
     ax: float, ay: float, az: float, bx: float, by: float, bz: float, cx: float, cy: float, cz: float
 ) -> tuple[
@@ -209,13 +237,8 @@ def _z_setup(
     function is affine, w_e(x, y) = e_c + e_y * y + e_x * x, and 1/Z = (wa/za + wb/zb + wc/zc) / area =
     g00 + gy * y + gx * x.
     """
-    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
-    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
-    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
-    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
-    ok = area != 0.0 and math.isfinite(area)
-    if area < 0.0:
-        s0, s1, s2, area = -s0, -s1, -s2, -area
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2,
+     area) = _oriented_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
     if not ok:
         area = 1.0
     iza = 1.0 / (az * area)
@@ -361,20 +384,25 @@ _SLOT = 18
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _pads(kind: int) -> tuple[float, float]:
+    """(left, right) pads of an edge crossing (see _store_edge): 0 where it bounds that end, else -inf / inf."""
+    if kind == 0:
+        return -np.inf, np.inf
+    return (0.0, np.inf) if kind < 0 else (-np.inf, 0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _store_edge(t: np.ndarray, slot: int, at: int, kind: int, ox: float, oy: float, dx: float, dy: float) -> None:
     """Edge ``kind`` (see _edge_bound) as a branch-free row bound; a horizontal edge bounds nothing."""
     if kind == 0:
         t[slot, at] = 0.0
         t[slot, at + 1] = 0.0
         t[slot, at + 2] = 0.0
-        t[slot, at + 3] = -np.inf
-        t[slot, at + 4] = np.inf
     else:
         t[slot, at] = ox
         t[slot, at + 1] = oy
         t[slot, at + 2] = dx / dy
-        t[slot, at + 3] = 0.0 if kind < 0 else -np.inf
-        t[slot, at + 4] = np.inf if kind < 0 else 0.0
+    t[slot, at + 3], t[slot, at + 4] = _pads(kind)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -799,36 +827,12 @@ _TSLOT = 40
 #: Row scratch of the lane pass: per slot, lo, hi (lane units), and the three barycentric row offsets.
 _RB = 5
 #: Granularity of the per-tile map of marked pixels (rows, columns): _REFERENCE and _KEEP skip cells outside it.
-DIRTY_ROWS = 8
-DIRTY_COLS = 8
+MARK_ROWS = 8
+MARK_COLS = 8
 
 #: A cell's valid corners are named by code (row << VCODE_SHIFT) | column.
 VCODE_SHIFT = 32
 VCODE_MASK = (1 << VCODE_SHIFT) - 1
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _tmrp_edges(
-    ax: float, ay: float, bx: float, by: float, cx: float, cy: float
-) -> tuple[
-    bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
-    float,
-]:  # fmt: skip
-    """
-    Canonical edges (see _edge_setup) of a TMRP triangle with signs normalised to a positive area, and 1 / area.
-
-    Returns (ok, o0x, o0y, d0x, d0y, s0, o1x, ..., s2, inv); ok is False for a degenerate triangle (the reference
-    would poison its pixels with 0/0).
-    """
-    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
-    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
-    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
-    area = s2 * (d2x * (cy - o2y) - d2y * (cx - o2x))
-    ok = area != 0.0 and math.isfinite(area)
-    if area < 0.0:
-        s0, s1, s2, area = -s0, -s1, -s2, -area
-    inv = 1.0 / area if ok else 0.0
-    return ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, inv
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -863,9 +867,10 @@ def _tmrp_setup(
     if x0 > x1:
         return False
     (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2,
-     inv) = _tmrp_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
+     area) = _oriented_edges(ax, ay, bx, by, cx, cy)  # fmt: skip
     if not ok:
-        return False
+        return False  # degenerate: the reference would poison its pixels with 0/0
+    inv = 1.0 / area
     _store_edge(t, slot, 0, _edge_bound(s0, d0y), o0x, o0y, d0x, d0y)
     _store_edge(t, slot, 5, _edge_bound(s1, d1y), o1x, o1y, d1x, d1y)
     _store_edge(t, slot, 10, _edge_bound(s2, d2y), o2x, o2y, d2x, d2y)
@@ -909,25 +914,15 @@ def _quad_triangle(
     """
     One triangle of a full cell from its edges' direction signs, dy and signed area.
 
-    g is +1 where the edge runs from its canonical origin, the area as _tmrp_edges computes it. Returns (ok, s0, s1, s2, inv, the edges' left and right pads (see _store_edge), ba, bb, bc): the signs
-    normalised to a positive area, as _tmrp_edges and _tmrp_setup have them.
+    g is +1 where the edge runs from its canonical origin, the area as _oriented_edges computes it. Returns (ok, s0, s1, s2, inv, the edges' left and right pads (see _store_edge), ba, bb, bc): the signs
+    normalised to a positive area, as _oriented_edges and _tmrp_setup have them.
     """
-    ok = area != 0.0 and math.isfinite(area)
-    if area < 0.0:
-        g0, g1, g2, area = -g0, -g1, -g2, -area
+    ok, g0, g1, g2, area = _orient(g0, g1, g2, area)
     inv = 1.0 / area if ok else 0.0
     lp0, rp0 = _pads(_edge_bound(g0, dy0))
     lp1, rp1 = _pads(_edge_bound(g1, dy1))
     lp2, rp2 = _pads(_edge_bound(g2, dy2))
     return ok, g0, g1, g2, inv, lp0, rp0, lp1, rp1, lp2, rp2, -g0 * dy0 * inv, -g1 * dy1 * inv, -g2 * dy2 * inv
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _pads(kind: int) -> tuple[float, float]:
-    """(left, right) pads of an edge crossing (see _store_edge): 0 where it bounds that end, else -inf / inf."""
-    if kind == 0:
-        return -np.inf, np.inf
-    return (0.0, np.inf) if kind < 0 else (-np.inf, 0.0)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -1429,10 +1424,10 @@ def _any_marked(
     if xb < xt0 or xa > xt1 or yb < y0 or ya > y1:
         return False
     # clipped to the tile before any conversion to int (a range may reach far beyond the image)
-    qa = (int(max(xa, float(xt0))) - xt0) // DIRTY_COLS
-    qb = (int(min(xb, float(xt1))) - xt0) // DIRTY_COLS
-    ra = (int(max(ya, float(y0))) - y0) // DIRTY_ROWS
-    rb = (int(min(yb, float(y1))) - y0) // DIRTY_ROWS
+    qa = (int(max(xa, float(xt0))) - xt0) // MARK_COLS
+    qb = (int(min(xb, float(xt1))) - xt0) // MARK_COLS
+    ra = (int(max(ya, float(y0))) - y0) // MARK_ROWS
+    rb = (int(min(yb, float(y1))) - y0) // MARK_ROWS
     found = False
     for gr in range(ra, rb + 1):
         for q in range(qa, qb + 1):
@@ -1601,8 +1596,8 @@ def raster_tmrp(
     the flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty), or is
     (0, 0) and then not tracked. plane0 (H, W) of any numeric dtype, unless (0, 0), takes channel 0 instead of out[0],
     converted as finish_plane converts with conv = (scale, round (0 or 1), lo, hi, fill). Per-thread tile scratch, allocated once by the caller: s_state (threads,
-    (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // DIRTY_ROWS, TMRP_TILE_COLS //
-    DIRTY_COLS) bool.
+    (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // MARK_ROWS, TMRP_TILE_COLS //
+    MARK_COLS) bool.
     """
     height = out.shape[1]
     width = out.shape[2]
@@ -1672,7 +1667,7 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
     Mark the pixels the _REFERENCE and _KEEP steps re-do, and empty their sums.
 
     Marked: a single contribution (its value is its own, not w·val / w), or (filtered) contributions from more than
-    one cell. Fills the marked plane and groups (see DIRTY_ROWS); returns whether any pixel is marked.
+    one cell. Fills the marked plane and groups (see MARK_ROWS); returns whether any pixel is marked.
     """
     groups[:] = False
     any_marked = False
@@ -1692,7 +1687,7 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
         for xl in range(cols):
             p = at + np.uint64(xl)
             if st[f_mark + p] > 0.0:
-                groups[r // DIRTY_ROWS, xl // DIRTY_COLS] = True
+                groups[r // MARK_ROWS, xl // MARK_COLS] = True
                 st[p] = 0.0
                 st[f_n + p] = 0.0
                 st[np.uint64(_F_BW * LANE_PLANE) + p] = 0.0

@@ -74,7 +74,7 @@ class TmrpScratch:
         self.threads = threads
         self.arrays = (
             np.empty((t, (_raster.LANE_FIELDS + 2 * c) * _raster.LANE_PLANE)),  # lane-pass state
-            np.empty((t, r // _raster.DIRTY_ROWS, w // _raster.DIRTY_COLS), np.bool_),  # groups of marked pixels
+            np.empty((t, r // _raster.MARK_ROWS, w // _raster.MARK_COLS), np.bool_),  # groups of marked pixels
         )
 
     def run(

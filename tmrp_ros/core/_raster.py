@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core._lens import distort
+from tmrp_ros.core._lens import MODEL_EQUIDISTANT, MODEL_NONE, distort
 
 #: Vertices closer than this to a pixel centre are moved onto it (pixels).
 SNAP_PX = 1e-9
@@ -47,6 +47,56 @@ FILTER_MAX = 2
 
 
 # ---------------------------------------------------------------------------------------------------------- vertices
+@njit(cache=True, nogil=True, inline='always')
+def _normalized(
+    d: float, rx: float, ry: float, rt: tuple[float, ...], depth_min: float, depth_max: float, max_r2: float
+) -> tuple[float, float, float, bool]:
+    """
+    One source pixel (depth d metres, ray (rx, ry)) -> (x/z, y/z, z) in the target frame and whether it is valid.
+
+    rt = (r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2) is T_target_source.
+    """
+    xs = rx * d
+    ys = ry * d
+    xt = rt[0] * xs + rt[1] * ys + rt[2] * d + rt[9]
+    yt = rt[3] * xs + rt[4] * ys + rt[5] * d + rt[10]
+    zt = rt[6] * xs + rt[7] * ys + rt[8] * d + rt[11]
+    xn = xt / zt
+    yn = yt / zt
+    ok = (d > depth_min) & (d < depth_max) & (not math.isnan(rx)) & (zt > 1e-9) & (xn * xn + yn * yn <= max_r2)
+    return xn, yn, zt, ok
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _rational(x: float, y: float, k: tuple[float, ...]) -> tuple[float, float]:
+    """_lens.distort's rational model on a tuple of the 8 coefficients (the same operations, so the same bits)."""
+    r2 = x * x + y * y
+    num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
+    den = 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]))
+    radial = num / den
+    xy = x * y
+    xd = x * radial + 2.0 * k[2] * xy + k[3] * (r2 + 2.0 * x * x)
+    yd = y * radial + k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * xy
+    return xd, yd
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _pixel(xd: float, yd: float, intr: tuple[float, ...], ok: bool) -> tuple[float, float]:
+    """
+    Distorted normalized (xd, yd) -> target pixel (u, v), NaN when not ok; intr = (fx, fy, cx, cy, skew).
+
+    Rounding noise (< SNAP_PX) is moved onto the pixel centre: a vertex that should sit on a centre (identity
+    calibration, the image border) must not miss it by 1e-15 px.
+    """
+    uu = intr[0] * xd + intr[4] * yd + intr[2]
+    vv = intr[1] * yd + intr[3]
+    ru = math.floor(uu + 0.5)
+    rv = math.floor(vv + 0.5)
+    if not ok:
+        return math.nan, math.nan
+    return (ru if abs(uu - ru) < SNAP_PX else uu), (rv if abs(vv - rv) < SNAP_PX else vv)
+
+
 @njit(cache=True, nogil=True, parallel=True, error_model='numpy')
 def compute_vertices(
     depth: np.ndarray,
@@ -67,44 +117,45 @@ def compute_vertices(
     """
     Source depth (Hs, Ws) -> target-image vertices.
 
-    depth * depth_scale is metres along the source Z; a pixel is valid when depth_min < d < depth_max (so 0, NaN
-    and inf are invalid), its ray converged, its target-frame Z > 0 and it lies within the target lens' domain.
+    depth * depth_scale is metres along the source Z; rays (2, Hs, Ws) float64 are the source pixels' normalized
+    ray x and y planes (NaN: not converged). A pixel is valid when depth_min < d < depth_max (so 0, NaN and inf are
+    invalid), its ray converged, its target-frame Z > 0 and it lies within the target lens' domain.
     Writes (Hs, Ws) float64 u, v (target pixels) and z (target Z, metres), NaN where invalid.
     Returns the number of valid vertices.
+
+    Branch-free per pixel (every pixel computed, invalid ones masked at the end). The rational model (and no
+    distortion: zero coefficients are the identity, exactly) has a row loop of its own that vectorizes; the ray
+    planes are separate because interleaved (x, y) loads measured 4x slower.
     """
     hs, ws = depth.shape
-    fx = intr[0]
-    fy = intr[1]
-    cx = intr[2]
-    cy = intr[3]
-    skew = intr[4]
+    it = (intr[0], intr[1], intr[2], intr[3], intr[4])
+    rt = (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2], rot[2, 0], rot[2, 1], rot[2, 2],
+          trans[0], trans[1], trans[2])  # fmt: skip
+    kt = (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7])
+    if model == MODEL_NONE:
+        kt = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    rational = model != MODEL_EQUIDISTANT
     counts = np.zeros(hs, np.int64)
     for j in prange(hs):
         n = 0
-        # branch-free: every pixel computed, invalid ones masked at the end
-        for i in range(ws):
-            d = float(depth[j, i]) * depth_scale
-            rx = rays[j, i, 0]
-            ry = rays[j, i, 1]
-            xs = rx * d
-            ys = ry * d
-            xt = rot[0, 0] * xs + rot[0, 1] * ys + rot[0, 2] * d + trans[0]
-            yt = rot[1, 0] * xs + rot[1, 1] * ys + rot[1, 2] * d + trans[1]
-            zt = rot[2, 0] * xs + rot[2, 1] * ys + rot[2, 2] * d + trans[2]
-            xn = xt / zt
-            yn = yt / zt
-            ok = (d > depth_min) & (d < depth_max) & (not math.isnan(rx)) & (zt > 1e-9) & (xn * xn + yn * yn <= max_r2)
-            xd, yd = distort(xn, yn, model, k)
-            uu = fx * xd + skew * yd + cx
-            vv = fy * yd + cy
-            # Snap rounding noise (< 1e-9 px) onto pixel centres: a vertex that should sit on a centre (identity
-            # calibration, the image border) must not miss it by 1e-15 px.
-            ru = math.floor(uu + 0.5)
-            rv = math.floor(vv + 0.5)
-            u_out[j, i] = (ru if abs(uu - ru) < SNAP_PX else uu) if ok else math.nan
-            v_out[j, i] = (rv if abs(vv - rv) < SNAP_PX else vv) if ok else math.nan
-            z_out[j, i] = zt if ok else math.nan
-            n += ok
+        if rational:
+            for i in range(ws):
+                xn, yn, zt, ok = _normalized(
+                    float(depth[j, i]) * depth_scale, rays[0, j, i], rays[1, j, i], rt, depth_min, depth_max, max_r2
+                )
+                xd, yd = _rational(xn, yn, kt)
+                u_out[j, i], v_out[j, i] = _pixel(xd, yd, it, ok)
+                z_out[j, i] = zt if ok else math.nan
+                n += ok
+        else:
+            for i in range(ws):
+                xn, yn, zt, ok = _normalized(
+                    float(depth[j, i]) * depth_scale, rays[0, j, i], rays[1, j, i], rt, depth_min, depth_max, max_r2
+                )
+                xd, yd = distort(xn, yn, model, k)
+                u_out[j, i], v_out[j, i] = _pixel(xd, yd, it, ok)
+                z_out[j, i] = zt if ok else math.nan
+                n += ok
         counts[j] = n
     return int(counts.sum())
 

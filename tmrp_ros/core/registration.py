@@ -182,8 +182,8 @@ class Registration:
         self.max_target_pixels = int(max_target_pixels)
 
         # -- per calibration: rays, lens parameters, buffers
-        self._rays = source.ray_table
-        if not np.isfinite(self._rays[..., 0]).any():
+        self._rays = np.ascontiguousarray(np.moveaxis(source.ray_table, 2, 0))  # (2, Hs, Ws): x plane, y plane
+        if not np.isfinite(self._rays[0]).any():
             msg = f'no pixel of the {source.width}x{source.height} source camera could be undistorted'
             raise CalibrationError(msg)
         self._lens = target.kernel_params

@@ -28,18 +28,24 @@ MODEL_EQUIDISTANT = 2
 _MAX_NEWTON_ITERATIONS = 100
 
 
+@njit(cache=True, nogil=True, inline='always')
+def distort_rational(x: float, y: float, k: tuple[float, ...]) -> tuple[float, float]:
+    """The rational model on a tuple of its 8 coefficients (see the module docstring); all zeros are the identity."""
+    r2 = x * x + y * y
+    num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
+    den = 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]))
+    radial = num / den
+    xy = x * y
+    xd = x * radial + 2.0 * k[2] * xy + k[3] * (r2 + 2.0 * x * x)
+    yd = y * radial + k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * xy
+    return xd, yd
+
+
 @njit(cache=True, nogil=True)
 def distort(x: float, y: float, model: int, k: np.ndarray) -> tuple[float, float]:
     """Map undistorted normalized coordinates to distorted normalized coordinates."""
     if model == MODEL_RATIONAL:
-        r2 = x * x + y * y
-        num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
-        den = 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]))
-        radial = num / den
-        xy = x * y
-        xd = x * radial + 2.0 * k[2] * xy + k[3] * (r2 + 2.0 * x * x)
-        yd = y * radial + k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * xy
-        return xd, yd
+        return distort_rational(x, y, (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7]))
     if model == MODEL_EQUIDISTANT:
         r = math.sqrt(x * x + y * y)
         if r < 1e-15:

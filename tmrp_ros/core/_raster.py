@@ -36,7 +36,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core._lens import MODEL_EQUIDISTANT, MODEL_NONE, distort
+from tmrp_ros.core._lens import MODEL_EQUIDISTANT, MODEL_NONE, distort, distort_rational
 
 #: Vertices closer than this to a pixel centre are moved onto it (pixels).
 SNAP_PX = 1e-9
@@ -65,19 +65,6 @@ def _normalized(
     yn = yt / zt
     ok = (d > depth_min) & (d < depth_max) & (not math.isnan(rx)) & (zt > 1e-9) & (xn * xn + yn * yn <= max_r2)
     return xn, yn, zt, ok
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _rational(x: float, y: float, k: tuple[float, ...]) -> tuple[float, float]:
-    """_lens.distort's rational model on a tuple of the 8 coefficients (the same operations, so the same bits)."""
-    r2 = x * x + y * y
-    num = 1.0 + r2 * (k[0] + r2 * (k[1] + r2 * k[4]))
-    den = 1.0 + r2 * (k[5] + r2 * (k[6] + r2 * k[7]))
-    radial = num / den
-    xy = x * y
-    xd = x * radial + 2.0 * k[2] * xy + k[3] * (r2 + 2.0 * x * x)
-    yd = y * radial + k[2] * (r2 + 2.0 * y * y) + 2.0 * k[3] * xy
-    return xd, yd
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -143,7 +130,7 @@ def compute_vertices(
                 xn, yn, zt, ok = _normalized(
                     float(depth[j, i]) * depth_scale, rays[0, j, i], rays[1, j, i], rt, depth_min, depth_max, max_r2
                 )
-                xd, yd = _rational(xn, yn, kt)
+                xd, yd = distort_rational(xn, yn, kt)
                 u_out[j, i], v_out[j, i] = _pixel(xd, yd, it, ok)
                 z_out[j, i] = zt if ok else math.nan
                 n += ok

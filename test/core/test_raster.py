@@ -1,6 +1,7 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The z-buffer kernel's two drawing paths: the depth-only cell pass must equal the per-triangle path bit for bit."""
+"""The z-buffer kernel's two drawing paths: the depth-only cell pass must equal the per-triangle path bit for bit, and
+both must keep 1/Z to float32 rounding."""
 
 from __future__ import annotations
 
@@ -13,7 +14,9 @@ from tmrp_ros.core import synthetic as syn
 from tmrp_ros.core.tmrp import band_rows_for
 
 
-def _zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int], n_ch: int) -> np.ndarray:
+def _zbuffer(
+    u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int], n_ch: int, ratio: float = 0.05
+) -> np.ndarray:
     """The kernel's float32 metres, depth only (n_ch = 0: the cell pass) or with n_ch channels (per-triangle path)."""
     height, width = size
     hs, ws = u.shape
@@ -27,7 +30,7 @@ def _zbuffer(u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int],
         z,
         vals,
         np.zeros(n_ch, np.bool_),
-        0.05,
+        ratio,
         band_rows,
         threads,
         band_izbuf,
@@ -57,6 +60,35 @@ def test_cell_pass_equals_per_triangle_path_on_jittered_meshes(seed: int, pitch:
     with_channel = _zbuffer(u, v, z, (height, width), 1)
     assert np.isfinite(depth_only).mean() > 0.5
     np.testing.assert_array_equal(depth_only, with_channel)  # NaN where empty, on both
+
+
+@pytest.mark.parametrize('pitch', [0.7, 5.0, 13.0])
+@pytest.mark.parametrize('slope', [0.01, 0.05, 0.2])
+def test_float32_steps_keep_a_plane_to_float32_rounding(pitch: float, slope: float) -> None:
+    """
+    Every pixel of a plane (1/Z affine in the image) within 1.5 float32 ulp of its exact depth, on both paths.
+
+    1/Z runs from 0.1 (past the right edge) up to 0.1 + 95 * slope (left), so a triangle's 1/Z step ranges from gentle to many
+    times its value (steep, see STEEP_RATIO). A float64 plane per pixel rounds to 1.3 ulp here; a plain float32 step
+    from each row's first column reaches 2-2.9 ulp and fails.
+    """
+    rng = np.random.default_rng(7)
+    height, width = 40, 64
+    hs, ws = int(height / pitch) + 4, int(width / pitch) + 4  # one cell of overhang on every side at least
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    u = (ii - 1.0 + rng.uniform(-0.2, 0.2, (hs, ws))) * pitch  # jittered, never folded
+    v = (jj - 1.0 + rng.uniform(-0.2, 0.2, (hs, ws))) * pitch
+
+    def inv_z(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return 0.1 + slope * (width + 16.0 - x) + 0.3 * slope * y  # positive over the overhang too
+
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
+    truth = 1.0 / inv_z(xx, yy)
+    ulp = np.spacing(truth.astype(np.float32)).astype(np.float64)
+    for n_ch in (0, 1):
+        out = _zbuffer(u, v, 1.0 / inv_z(u, v), (height, width), n_ch, ratio=np.inf)
+        assert np.isfinite(out).all()
+        assert np.max(np.abs(out - truth) / ulp) <= 1.5
 
 
 @pytest.mark.parametrize(('source', 'target'), [((160, 144), (640, 360)), ((16, 12), (640, 360))])

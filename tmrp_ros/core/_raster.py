@@ -231,6 +231,27 @@ def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
 
 
 # ---------------------------------------------------------------------------------------------------------- z-buffer
+#: 1/Z along a row: 1/Z is evaluated in float64 at the triangle's first column x0 and split into float32 hi + lo;
+#: each pixel x then takes hi + (lo + float32(gx) * (x - x0)) in float32, within about one float32 ulp of the float64
+#: plane (the old per-pixel float64 evaluation rounded once). That bound needs the step to be small against the
+#: value: a triangle whose vertex depths differ by more than STEEP_RATIO * z_min (drawn only when the
+#: discontinuity guard is looser than that) evaluates its plane per pixel in float64 instead.
+STEEP_RATIO = 0.25
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _row_plane(g00: float, gy: float, gx: float, fy: float, x0: int) -> float:
+    """The 1/Z plane g00 + gy * y + gx * x at row fy, column x0 (float64; the row's float32 steps start here)."""
+    return g00 + gy * fy + gx * float(x0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _split(g: float) -> tuple[np.float32, np.float32]:
+    """Split g into float32 hi + lo, hi the nearest float32 (see STEEP_RATIO)."""
+    hi = np.float32(g)
+    return hi, np.float32(g - float(hi))
+
+
 @njit(cache=True, nogil=True, inline='always')
 def _orient(s0: float, s1: float, s2: float, area: float) -> tuple[bool, float, float, float, float]:
     """(ok, s0, s1, s2, area): edge signs and area normalised to a positive area; ok False when degenerate."""
@@ -328,7 +349,8 @@ def _draw_z(
     izbuf row 0 is target row y0; chan_out is indexed by target rows. 1/Z is affine in the image
     (perspective-correct depth), and so is c/Z for every channel c, so a linear channel costs one multiply-add per
     written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex with the largest
-    perspective-correct weight. Strict test on 1/Z (nearer wins, first writer wins ties), closed edges.
+    perspective-correct weight. Strict test on the float32 1/Z (see STEEP_RATIO; nearer wins, first writer wins
+    ties), closed edges.
     """
     width = izbuf.shape[1]
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, 0, width - 1, y0, y1)
@@ -372,6 +394,9 @@ def _draw_z(
     m2 = d2x / d2y if k2 != 0 else 0.0
     flo = float(x0)
     fhi = float(x1)
+    gx32 = np.float32(gx)
+    zmin = min(az, bz, cz)
+    steep = max(az, bz, cz) - zmin > STEEP_RATIO * zmin
     for y in range(ya, yb + 1):
         fy = float(y)
         lo, hi = _narrow(k0, o0x + m0 * (fy - o0y), flo, fhi)
@@ -380,17 +405,19 @@ def _draw_z(
         if lo > hi:
             continue
         g0 = g00 + gy * fy
+        gr, er = _split(_row_plane(g00, gy, gx, fy, x0))
         # unsigned indices: no negative-index wrap-around test, so the span loop vectorizes
         uy = np.uint64(y)
         ur = np.uint64(y - y0)
         if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
                 ux = np.uint64(x)
-                izbuf[ur, ux] = max(izbuf[ur, ux], np.float32(g0 + gx * x))
+                iz = np.float32(g0 + gx * x) if steep else gr + (er + gx32 * np.float32(x - x0))
+                izbuf[ur, ux] = max(izbuf[ur, ux], iz)
             continue
         for x in range(int(lo), int(hi) + 1):
             ux = np.uint64(x)
-            iz = np.float32(g0 + gx * x)
+            iz = np.float32(g0 + gx * x) if steep else gr + (er + gx32 * np.float32(x - x0))
             if iz > izbuf[ur, ux]:
                 izbuf[ur, ux] = iz
                 inv = 1.0 / (g0 + gx * x)
@@ -501,14 +528,16 @@ def _draw_cell_z(
     t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, y0: int, izbuf: np.ndarray, rb: np.ndarray
 ) -> None:
     """
-    Draw the n_tri (1 or 2) depth-only triangles set up in t, ti, whose union fits CELL_ROWS x CELL_LANES.
+    Draw the n_tri (1 or 2) depth-only, not steep triangles set up in t, ti, whose union fits CELL_ROWS x CELL_LANES.
 
-    x0 is the union's first column and ya..yb its rows (the caller has them from its fit test). izbuf is the band's 1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with
-    lo <= x <= hi, lo and hi the max and min of its edges' crossings (the closed, crack-free test of _draw_z:
-    x >= crossing is x >= ceil(crossing) for integer x), and takes max(izbuf, float32(g00 + gy * y + gx * x)):
-    bit-identical to _draw_z. rb is (6 * CELL_ROWS,) float64 scratch. The bounds of all rows are computed in one
-    vectorized pass (half of CELL_ROWS when the cell is that low); each row is then one pass of CELL_LANES lanes
-    (a narrower pass measured slower: LLVM unrolls it instead of vectorizing it).
+    x0 is the union's first column and ya..yb its rows (the caller has them from its fit test). izbuf is the band's
+    1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the
+    max and min of its edges' crossings (the closed, crack-free test of _draw_z: x >= crossing is
+    x >= ceil(crossing) for integer x), and takes max(izbuf, its float32 1/Z step from the row's first column, see
+    STEEP_RATIO): bit-identical to _draw_z. rb is (8 * CELL_ROWS,) float32 scratch. The bounds (as integers, exact
+    in float32) and split row planes of all rows are computed in one vectorized float64 pass (half of CELL_ROWS when
+    the cell is that low); each row is then one float32 pass of CELL_LANES lanes (a narrower pass measured slower:
+    LLVM unrolls it instead of vectorizing it).
     """
     width = izbuf.shape[1]
     q = 1 if n_tri == 2 else 0
@@ -532,14 +561,16 @@ def _draw_cell_z(
         lo2, hi2 = _bound(t[q, 5], t[q, 6], t[q, 7], t[q, 8], t[q, 9], fy, lo2, hi2)
         lo2, hi2 = _bound(t[q, 10], t[q, 11], t[q, 12], t[q, 13], t[q, 14], fy, lo2, hi2)
         # bounds relative to the window start (exact: an integer off a double of the same sign and larger size)
-        rb[r] = lo1 - fxw
-        rb[CELL_ROWS + r] = hi1 - fxw
-        rb[2 * CELL_ROWS + r] = lo2 - fxw
-        rb[3 * CELL_ROWS + r] = hi2 - fxw
-        rb[4 * CELL_ROWS + r] = t[0, 15] + t[0, 16] * fy
-        rb[5 * CELL_ROWS + r] = t[q, 15] + t[q, 16] * fy
-    gx1 = t[0, 17]
-    gx2 = t[q, 17]
+        rb[r] = math.ceil(lo1 - fxw)
+        rb[CELL_ROWS + r] = math.floor(hi1 - fxw)
+        rb[2 * CELL_ROWS + r] = math.ceil(lo2 - fxw)
+        rb[3 * CELL_ROWS + r] = math.floor(hi2 - fxw)
+        rb[4 * CELL_ROWS + r], rb[5 * CELL_ROWS + r] = _split(_row_plane(t[0, 15], t[0, 16], t[0, 17], fy, ti[0, 0]))
+        rb[6 * CELL_ROWS + r], rb[7 * CELL_ROWS + r] = _split(_row_plane(t[q, 15], t[q, 16], t[q, 17], fy, ti[q, 0]))
+    gx1 = np.float32(t[0, 17])
+    gx2 = np.float32(t[q, 17])
+    d1 = np.float32(xw - ti[0, 0])
+    d2 = np.float32(xw - ti[q, 0])
     zero = np.float32(0.0)
     for r in range(yb - ya + 1):
         uy = np.uint64(ya - y0 + r)
@@ -548,12 +579,13 @@ def _draw_cell_z(
         lo2 = rb[2 * CELL_ROWS + r]
         hi2 = rb[3 * CELL_ROWS + r]
         g1 = rb[4 * CELL_ROWS + r]
-        g2 = rb[5 * CELL_ROWS + r]
+        e1 = rb[5 * CELL_ROWS + r]
+        g2 = rb[6 * CELL_ROWS + r]
+        e2 = rb[7 * CELL_ROWS + r]
         for k in range(CELL_LANES):
-            fk = float(k)
-            fx = fxw + fk
-            p1 = np.float32(g1 + gx1 * fx) if (fk >= lo1) & (fk <= hi1) else zero
-            p2 = np.float32(g2 + gx2 * fx) if (fk >= lo2) & (fk <= hi2) else zero
+            fk = np.float32(k)
+            p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
+            p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
             p = max(p1, p2)
             ux = np.uint64(xw + k)
             izbuf[uy, ux] = max(izbuf[uy, ux], p)
@@ -643,7 +675,7 @@ def raster_zbuffer(
         coef = np.empty((n_ch, 3))
         t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
-        rb = np.empty(6 * CELL_ROWS)
+        rb = np.empty(8 * CELL_ROWS, np.float32)
         izbuf[: y1 - y0 + 1] = 0.0
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
@@ -699,6 +731,7 @@ def raster_zbuffer(
                     else:
                         drops = (3, 0)
                     n_tri = 0
+                    any_steep = False
                     for drop in drops:
                         if drop < 0:
                             continue
@@ -710,14 +743,20 @@ def raster_zbuffer(
                         zmax = max(az, bz, cz)
                         if zmax - zmin > discontinuity_ratio * zmin:
                             continue
-                        # with channels every triangle takes the per-triangle path; depth only, it is set up
-                        # for the cell pass (and dropped here when it draws nothing)
-                        if n_ch > 0 or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
+                        steep = zmax - zmin > STEEP_RATIO * zmin
+                        any_steep |= steep
+                        # with channels (or a steep triangle) every triangle takes the per-triangle path; depth
+                        # only, it is set up for the cell pass (and dropped here when it draws nothing)
+                        if (
+                            n_ch > 0
+                            or steep
+                            or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri)
+                        ):
                             ti[n_tri, 4] = drop
                             n_tri += 1
                     if n_tri == 0:
                         continue
-                    if n_ch == 0 and width >= CELL_LANES:
+                    if n_ch == 0 and width >= CELL_LANES and not any_steep:
                         cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
                         cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
                         cya = min(ti[0, 2], ti[n_tri - 1, 2])

@@ -597,7 +597,8 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
     A band's 1/Z rows to output depth rows y0..y1: uint16 mm (0 and > 65535 mm invalid) or float metres (NaN).
 
     izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
-    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn.
+    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. The rows are left cleared (0)
+    for the next band: the kernels clear each thread's buffer once and then only here.
     """
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]
@@ -618,13 +619,14 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]
                 out[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
-        if n_ch == 0:
-            continue
-        for x in range(width):
-            ux = np.uint64(x)
-            if izbuf[ur, ux] <= 0.0:
-                for c in range(n_ch):
-                    chan_out[c, uy, ux] = math.nan
+        if n_ch > 0:
+            for x in range(width):
+                ux = np.uint64(x)
+                if izbuf[ur, ux] <= 0.0:
+                    for c in range(n_ch):
+                        chan_out[c, uy, ux] = math.nan
+        for x in range(width):  # cleared for the thread's next band while the row is in cache
+            izbuf[ur, np.uint64(x)] = 0.0
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -667,6 +669,7 @@ def raster_zbuffer(
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
+    band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
@@ -676,7 +679,6 @@ def raster_zbuffer(
         t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
         rb = np.empty(8 * CELL_ROWS, np.float32)
-        izbuf[: y1 - y0 + 1] = 0.0
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 or lo[j, blk] > y1:
@@ -830,12 +832,12 @@ def raster_splat(
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
+    band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
-        izbuf[: y1 - y0 + 1] = 0.0
         for j in range(hs):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:

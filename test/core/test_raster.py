@@ -9,7 +9,7 @@ import numba
 import numpy as np
 import pytest
 
-from tmrp_ros.core import Registration, _raster
+from tmrp_ros.core import CameraModel, Registration, RigidTransform, _raster
 from tmrp_ros.core import synthetic as syn
 from tmrp_ros.core.tmrp import band_rows_for
 
@@ -62,14 +62,52 @@ def test_cell_pass_equals_per_triangle_path_on_jittered_meshes(seed: int, pitch:
     np.testing.assert_array_equal(depth_only, with_channel)  # NaN where empty, on both
 
 
+LENSES = {
+    'none': (),
+    'plumb_bob': (0.1, -0.05, 0.001, 0.002, 0.01),
+    'rational_polynomial': (0.3, -0.1, 0.001, 0.002, 0.01, 0.2, -0.05, 0.02),
+    'equidistant': (0.05, -0.01, 0.003, -0.0005),
+}
+
+
+@pytest.mark.parametrize('model', list(LENSES))
+def test_vertices_are_the_target_projection_of_the_source_points(model: str) -> None:
+    """The vertex pass (its vectorized rational loop and its general loop) equals CameraModel.project."""
+    source = CameraModel(
+        width=40, height=30, K=[[30.0, 0.0, 19.5], [0.0, 30.0, 14.5], [0.0, 0.0, 1.0]], D=LENSES['plumb_bob']
+    )
+    target = CameraModel(
+        width=80,
+        height=60,
+        K=[[60.0, 0.0, 39.5], [0.0, 60.0, 29.5], [0.0, 0.0, 1.0]],
+        D=LENSES[model],
+        distortion_model='plumb_bob' if model == 'none' else model,
+    )
+    t = RigidTransform.from_rpy([0.05, -0.02, 0.01], [0.02, -0.03, 0.04])
+    rng = np.random.default_rng(3)
+    depth = rng.uniform(0.5, 4.0, (30, 40)).astype(np.float32)
+    depth[rng.random((30, 40)) < 0.1] = np.nan
+    reg = Registration(source, target, t, 'zbuffer')
+    reg.register(depth)
+    d = depth.astype(np.float64)[..., None]
+    points = (np.concatenate([source.ray_table * d, d], axis=2).reshape(-1, 3)) @ t.rotation.T + t.translation
+    uv, valid = target.project(points)
+    valid &= np.isfinite(depth.ravel())
+    assert valid.mean() > 0.8
+    np.testing.assert_array_equal(np.isfinite(reg._u.ravel()), valid)
+    np.testing.assert_allclose(reg._u.ravel()[valid], uv[valid, 0], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(reg._v.ravel()[valid], uv[valid, 1], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(reg._z.ravel()[valid], points[valid, 2], rtol=1e-15)
+
+
 @pytest.mark.parametrize('pitch', [0.7, 5.0, 13.0])
 @pytest.mark.parametrize('slope', [0.01, 0.05, 0.2])
 def test_float32_steps_keep_a_plane_to_float32_rounding(pitch: float, slope: float) -> None:
     """
     Every pixel of a plane (1/Z affine in the image) within 1.5 float32 ulp of its exact depth, on both paths.
 
-    1/Z runs from 0.1 (past the right edge) up to 0.1 + 95 * slope (left), so a triangle's 1/Z step ranges from gentle to many
-    times its value (steep, see STEEP_RATIO). A float64 plane per pixel rounds to 1.3 ulp here; a plain float32 step
+    1/Z runs from 0.1 (past the right edge) up to about 0.1 + 92 * slope (bottom left), so a triangle's 1/Z step
+    ranges from gentle to many times its value (steep, see STEEP_RATIO). A float64 plane per pixel rounds to 1.3 ulp here; a plain float32 step
     from each row's first column reaches 2-2.9 ulp and fails.
     """
     rng = np.random.default_rng(7)

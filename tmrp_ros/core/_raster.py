@@ -240,14 +240,20 @@ STEEP_RATIO = 0.25
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _row_plane(g00: float, gy: float, gx: float, fy: float, x0: int) -> float:
-    """The 1/Z plane g00 + gy * y + gx * x at row fy, column x0 (float64; the row's float32 steps start here)."""
-    return g00 + gy * fy + gx * float(x0)
+def _steep(za: float, zb: float, zc: float) -> bool:
+    """Whether a triangle's vertex depths differ by more than STEEP_RATIO * z_min."""
+    zmin = min(za, zb, zc)
+    return max(za, zb, zc) - zmin > STEEP_RATIO * zmin
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _split(g: float) -> tuple[np.float32, np.float32]:
-    """Split g into float32 hi + lo, hi the nearest float32 (see STEEP_RATIO)."""
+def _row_start(g00: float, gy: float, gx: float, fy: float, x0: int) -> tuple[np.float32, np.float32]:
+    """
+    The 1/Z plane g00 + gy * y + gx * x at row fy, column x0, as float32 hi + lo (hi the nearest float32).
+
+    The row's float32 steps start from it (see STEEP_RATIO).
+    """
+    g = g00 + gy * fy + gx * float(x0)
     hi = np.float32(g)
     return hi, np.float32(g - float(hi))
 
@@ -395,8 +401,7 @@ def _draw_z(
     flo = float(x0)
     fhi = float(x1)
     gx32 = np.float32(gx)
-    zmin = min(az, bz, cz)
-    steep = max(az, bz, cz) - zmin > STEEP_RATIO * zmin
+    steep = _steep(az, bz, cz)
     for y in range(ya, yb + 1):
         fy = float(y)
         lo, hi = _narrow(k0, o0x + m0 * (fy - o0y), flo, fhi)
@@ -405,7 +410,7 @@ def _draw_z(
         if lo > hi:
             continue
         g0 = g00 + gy * fy
-        gr, er = _split(_row_plane(g00, gy, gx, fy, x0))
+        gr, er = _row_start(g00, gy, gx, fy, x0)
         # unsigned indices: no negative-index wrap-around test, so the span loop vectorizes
         uy = np.uint64(y)
         ur = np.uint64(y - y0)
@@ -565,8 +570,8 @@ def _draw_cell_z(
         rb[CELL_ROWS + r] = math.floor(hi1 - fxw)
         rb[2 * CELL_ROWS + r] = math.ceil(lo2 - fxw)
         rb[3 * CELL_ROWS + r] = math.floor(hi2 - fxw)
-        rb[4 * CELL_ROWS + r], rb[5 * CELL_ROWS + r] = _split(_row_plane(t[0, 15], t[0, 16], t[0, 17], fy, ti[0, 0]))
-        rb[6 * CELL_ROWS + r], rb[7 * CELL_ROWS + r] = _split(_row_plane(t[q, 15], t[q, 16], t[q, 17], fy, ti[q, 0]))
+        rb[4 * CELL_ROWS + r], rb[5 * CELL_ROWS + r] = _row_start(t[0, 15], t[0, 16], t[0, 17], fy, ti[0, 0])
+        rb[6 * CELL_ROWS + r], rb[7 * CELL_ROWS + r] = _row_start(t[q, 15], t[q, 16], t[q, 17], fy, ti[q, 0])
     gx1 = np.float32(t[0, 17])
     gx2 = np.float32(t[q, 17])
     d1 = np.float32(xw - ti[0, 0])
@@ -745,7 +750,7 @@ def raster_zbuffer(
                         zmax = max(az, bz, cz)
                         if zmax - zmin > discontinuity_ratio * zmin:
                             continue
-                        steep = zmax - zmin > STEEP_RATIO * zmin
+                        steep = _steep(az, bz, cz)
                         any_steep |= steep
                         # with channels (or a steep triangle) every triangle takes the per-triangle path; depth
                         # only, it is set up for the cell pass (and dropped here when it draws nothing)
@@ -1165,14 +1170,14 @@ def _tmrp_quad(
     t[3, 34], t[3, 35], t[3, 36], t[3, 37], t[3, 38], t[3, 39] = r1, r0, r0, c1, c0, c1
     for c in range(vals.shape[0]):
         q = _TSLOT + 3 * c
-        c0 = vals[c, j, i]
-        c1 = vals[c, j, i + 1]
-        c2 = vals[c, j + 1, i]
-        c3 = vals[c, j + 1, i + 1]
-        t[0, q], t[0, q + 1], t[0, q + 2] = c0, c1, c2
-        t[1, q], t[1, q + 1], t[1, q + 2] = c1, c2, c3
-        t[2, q], t[2, q + 1], t[2, q + 2] = c2, c3, c0
-        t[3, q], t[3, q + 1], t[3, q + 2] = c3, c0, c1
+        w0 = vals[c, j, i]
+        w1 = vals[c, j, i + 1]
+        w2 = vals[c, j + 1, i]
+        w3 = vals[c, j + 1, i + 1]
+        t[0, q], t[0, q + 1], t[0, q + 2] = w0, w1, w2
+        t[1, q], t[1, q + 1], t[1, q + 2] = w1, w2, w3
+        t[2, q], t[2, q + 1], t[2, q + 2] = w2, w3, w0
+        t[3, q], t[3, q + 1], t[3, q + 2] = w3, w0, w1
     return x0, x1, ya, yb
 
 

@@ -199,6 +199,7 @@ class Registration:
         self._set_up_bands()
         self._planes = np.empty((0, ht, wt), np.float32)
         self._tmrp_out: NDArray[np.float64] | None = None
+        self._tmrp_vals = np.empty((0, hs, ws))
         if method == 'k4a':
             self._setup_k4a(sdk_calibration)
 
@@ -422,9 +423,10 @@ class Registration:
         hs, ws = self.source.height, self.source.width
         linear = [n for n in chans if self.interpolation_of(n) == 'linear']
         n_ch = 1 + len(linear)
-        if self._tmrp_out is None or self._tmrp_out.shape[0] != n_ch:
+        if self._tmrp_out is None or self._tmrp_out.shape[0] != n_ch:  # per channel count, not per frame
             self._tmrp_out = np.empty((n_ch, ht, wt))
-        vals = np.empty((n_ch, hs, ws))
+            self._tmrp_vals = np.empty((n_ch, hs, ws))
+        vals = self._tmrp_vals
         vals[0] = self._z
         for c, name in enumerate(linear, start=1):
             vals[c] = chans[name]

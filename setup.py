@@ -46,6 +46,8 @@ setup(
             'tmrp_k4a_calibration = tmrp_ros.k4a_tools:calibration_main',
             'tmrp_k4a_register = tmrp_ros.k4a_tools:register_main',
             'tmrp_e2e_bench = tmrp_ros.e2e_bench:main',
+            'tmrp_ros_precompile = tmrp_ros.precompile:main',
+            'tmrp_soak = tmrp_ros.soak:main',
         ],
     },
 )

@@ -6,7 +6,9 @@
     queue_size: 5
     # Stamp outputs with the RGB camera_info stamp instead of the depth stamp.
     use_rgb_timestamp: false
-    # zbuffer (nearest surface, discontinuity guard), tmrp (the paper), splat. (zbuffer | tmrp | splat)
+    # zbuffer (nearest surface, discontinuity guard), tmrp (the paper), splat (one point per pixel), k4a (the Azure
+    # Kinect SDK). A method other than the one the node started with compiles in the background on first use (the
+    # previous one keeps serving until it is ready). (zbuffer | tmrp | splat | k4a)
     method: 'zbuffer'
     # TMRP's reference filter (method tmrp only). (min | max | none)
     filter: 'min'
@@ -22,6 +24,14 @@
     channel_interpolation: ['']
     # rectified: use P (image_rect, like depth_image_proc); raw: use K and D. (rectified | raw)
     calibration: 'rectified'
+    # file:// URL of a camera_calibration YAML for the depth camera, used instead of depth/camera_info (for drivers
+    # that publish none or a wrong one); '' uses the topic.
+    depth_camera_info_url: ''
+    # file:// URL of a camera_calibration YAML for the RGB camera, used instead of rgb/camera_info; '' uses the topic.
+    rgb_camera_info_url: ''
+    # frame_id of the outputs when rgb_camera_info_url is set and no rgb/camera_info arrives (otherwise the
+    # camera_info names the frame).
+    rgb_frame_id: 'rgb_camera_optical_frame'
     # same as the input, or 16UC1 (mm) or 32FC1 (m). (same | 16UC1 | 32FC1)
     output_encoding: 'same'
     # QoS of the inputs: sensor_data (best effort, matches every publisher), reliable or best_effort. (sensor_data | reliable | best_effort)
@@ -36,6 +46,8 @@
     target_scale: 1.0
     # Refuse outputs larger than this many pixels.
     max_target_pixels: 50000000
+    # Refuse depth camera_infos that claim more pixels than this (checked before anything is allocated).
+    max_source_pixels: 8000000
     # Look the extrinsic up in TF (rgb frame <- depth frame) when tf2_ros can be imported; the extrinsic.* parameters are the fallback.
     use_tf: false
     # Seconds between /diagnostics messages.

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Create (or reuse) the project's virtual environment in .venv and install tmrp_ros with ROS 2 (Kilted wheels from
-# PyPI), rosbags and the test tools. Idempotent: a second run only checks. Usage: source or run from the repo root.
+# PyPI), rosbags and the test tools, then compile the kernels into numba's cache. Idempotent: a second run only checks. Usage: source or run from the repo root.
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 VENV=${TMRP_VENV:-.venv}
@@ -12,5 +12,7 @@ stamp="$VENV/.tmrp_installed"
 if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,test]'
+  # every kernel into numba's cache now, so that the first node start is warm (tmrp_ros/precompile.py)
+  "$VENV/bin/python" -m tmrp_ros.precompile
   touch "$stamp"
 fi

@@ -134,3 +134,48 @@ def test_calibration_files_replace_camera_infos(tmp_path: Path) -> None:
     got = _read(tmp_path / 'out')
     first = next(iter(got['/cam/depth_registered/image_rect'].values()))
     assert (first.width, first.height) == (160, 90)  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize('storage', ['sqlite3', 'mcap'])
+def test_a_depth_frame_before_its_camera_info_is_not_dropped(tmp_path: Path, storage: str) -> None:
+    """A driver that publishes the image before its camera_info: the first frame waits for the info (was dropped)."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, storage=storage, frames=3, info_delay_ns=2_000_000)
+    summary = register_bag(src, tmp_path / 'out', values=VALUES, storage=storage)
+    assert (summary.frames_in, summary.frames_out, dict(summary.dropped)) == (3, 3, {})
+    assert len(_read(tmp_path / 'out')['/cam/depth_registered/image_rect']) == 3
+
+
+def test_camera_info_urls_replace_the_bags_camera_infos(tmp_path: Path) -> None:
+    """depth_camera_info_url / rgb_camera_info_url (the node's parameters) work in register too."""
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=2)
+    source, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
+    (tmp_path / 'd.yaml').write_text(source.to_yaml('depth'))
+    (tmp_path / 'r.yaml').write_text(target.scaled(160, 90).to_yaml('rgb'))
+    values = VALUES | {
+        'depth_camera_info_url': (tmp_path / 'd.yaml').as_uri(),
+        'rgb_camera_info_url': (tmp_path / 'r.yaml').as_uri(),
+    }
+    summary = register_bag(src, tmp_path / 'out', values=values, topics={'rgb_info': '/nope/camera_info'})
+    assert summary.frames_out == 2
+    first = next(iter(_read(tmp_path / 'out')['/cam/depth_registered/image_rect'].values()))
+    assert (first.width, first.height) == (160, 90)  # type: ignore[attr-defined]
+
+
+def test_progress_before_the_first_frame_shows_no_nan(capsys: pytest.CaptureFixture[str]) -> None:
+    from tmrp_ros.bag import _Progress
+
+    bar = _Progress(0, 10_000_000_000, enabled=True)
+    bar.update(0, 0, final=True)
+    err = capsys.readouterr().err
+    assert 'nan' not in err
+    assert 'ETA' in err
+
+
+def test_an_empty_time_range_is_refused(tmp_path: Path) -> None:
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=2)
+    with pytest.raises(BagError, match='--end'):
+        register_bag(src, tmp_path / 'out', values=VALUES, start_s=0.5, end_s=0.1)
+    assert not (tmp_path / 'out').exists()

@@ -24,6 +24,7 @@ import contextlib
 import dataclasses
 import os
 import shutil
+import signal
 import sys
 import time
 import types
@@ -33,9 +34,11 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tmrp_ros import bagmsg, msgconv
+from tmrp_ros.cli import ArgumentParser
 from tmrp_ros.core import CameraModel, Registration, TmrpError
 from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import ParameterError, load_yaml, validate
+from tmrp_ros.threads import configure_threading
 
 if TYPE_CHECKING:
     from collections.abc import Iterator, Sequence
@@ -48,6 +51,10 @@ INFO = 'sensor_msgs/msg/CameraInfo'
 
 class BagError(TmrpError):
     """A bag cannot be read or written as asked."""
+
+
+class UsageError(BagError):
+    """The command line asks for something impossible (no such bag, an output that exists, an empty time range)."""
 
 
 def _stamp_ns(msg: Any) -> int:
@@ -84,7 +91,7 @@ def _open_reader(path: Path) -> Iterator[Any]:
 
     if not path.exists():
         msg = f'{path}: no such bag'
-        raise BagError(msg)
+        raise UsageError(msg)
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED))
         reader.open()
@@ -210,10 +217,10 @@ class _Progress:
         span = max(1, self.end - self.start)
         frac = min(1.0, max(0.0, (stamp_ns - self.start) / span))
         el = now - self.t0
-        eta = el * (1 - frac) / frac if frac > 0 else float('nan')
+        eta = f'{el * (1 - frac) / frac:5.1f} s' if frac > 0 else '  --- '
         bar = '#' * int(30 * frac)
         print(
-            f'\r[{bar:<30}] {100 * frac:5.1f}% {frames} frames {frames / max(el, 1e-9):5.1f}/s ETA {eta:5.1f} s',
+            f'\r[{bar:<30}] {100 * frac:5.1f}% {frames} frames {frames / max(el, 1e-9):5.1f}/s ETA {eta}',
             end='\n' if final else '',
             file=sys.stderr,
             flush=True,
@@ -264,14 +271,21 @@ def register_bag(
     settings = validate(values)
     if dst.exists() and not overwrite:
         msg = f'{dst} exists; pass --overwrite to replace it'
-        raise BagError(msg)
+        raise UsageError(msg)
+    for name, value in (('--start', start_s), ('--end', end_s)):
+        if value is not None and not value >= 0:
+            msg = f'{name} must be >= 0 seconds after the bag start, got {value}'
+            raise UsageError(msg)
+    if start_s is not None and end_s is not None and not end_s > start_s:
+        msg = f'--end ({end_s} s) must be after --start ({start_s} s): nothing would be registered'
+        raise UsageError(msg)
     if storage not in ('sqlite3', 'mcap'):
         msg = f"storage must be 'sqlite3' or 'mcap', got {storage!r}"
         raise BagError(msg)
     ts = get_typestore(Stores.ROS2_KILTED)
     calibration = settings.values['calibration']
-    fixed_source = CameraModel.from_yaml(depth_calib, calibration) if depth_calib else None
-    fixed_target = CameraModel.from_yaml(rgb_calib, calibration) if rgb_calib else None
+    fixed_source = CameraModel.from_yaml(depth_calib, calibration) if depth_calib else settings.depth_calibration
+    fixed_target = CameraModel.from_yaml(rgb_calib, calibration) if rgb_calib else settings.rgb_calibration
     # the bag is written under a hidden staging folder beside dst and renamed into place at the end
     staging = dst.with_name(f'.{dst.name}.partial-{os.getpid()}')
     if staging.exists():
@@ -503,6 +517,49 @@ def _run(
         summary.frames_out += 1
         bar.update(timestamp, summary.frames_out)
 
+    waiting: collections.deque[dict[str, Any]] = collections.deque()  # complete frames before their camera_info
+
+    def _has_infos() -> bool:
+        return (fixed_source is not None or picked.depth_info in infos) and (
+            fixed_target is not None or (picked.rgb_info is not None and picked.rgb_info in infos)
+        )
+
+    def _register_entry(entry: dict[str, Any]) -> None:
+        """Hand one complete frame (its depth under '__depth__', channels by name) to the registrar."""
+        nonlocal reg_key, target_info
+        depth_msg, log_time = entry.pop('__depth__')
+        try:
+            source = fixed_source
+            if source is None:
+                assert picked.depth_info is not None
+                source = CameraModel.from_camera_info(infos[picked.depth_info], settings.values['calibration'])
+            rgb_msg = infos.get(picked.rgb_info) if picked.rgb_info else None
+            if fixed_target is not None:
+                rgb = fixed_target
+            else:
+                assert rgb_msg is not None
+                rgb = CameraModel.from_camera_info(rgb_msg, settings.values['calibration'])
+            target = settings.target_model(rgb)
+            key = (source, target)
+            if reg_key != key:
+                reg_key = key
+                target_info = _target_info(ts, rgb_msg, target, settings.values['calibration'])
+            depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
+            chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
+        except TmrpError as err:
+            summary.dropped[type(err).__name__] += 1
+            return
+        header = depth_msg.header
+        src_stamp = rgb_msg.header.stamp if (settings.values['use_rgb_timestamp'] and rgb_msg) else header.stamp
+        frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
+        hdr = bagmsg.header(ts, int(src_stamp.sec) * 1_000_000_000 + int(src_stamp.nanosec), frame_id)
+        encodings = {name: m.encoding for name, m in entry.items()}
+        future = registrar.submit(source, target, settings, depth, chans)
+        inflight.append((future, hdr, log_time, target_info, encodings, log_time))
+        while len(inflight) > 2:
+            _drain_one()
+        bar.update(log_time, summary.frames_out)
+
     try:
         messages = reader.messages(connections=conns, start=lo, stop=hi)
         for conn, timestamp, raw in messages:
@@ -520,6 +577,8 @@ def _run(
                 continue
             if conn.topic in (picked.depth_info, picked.rgb_info):
                 infos[conn.topic] = _info_view(msg)
+                while waiting and _has_infos():
+                    _register_entry(waiting.popleft())
                 continue
             stamp = _stamp_ns(msg)
             entry = pending.setdefault(stamp, {})
@@ -535,41 +594,13 @@ def _run(
                         summary.dropped['incomplete'] += 1
                 continue
             del pending[stamp]
-            depth_msg, log_time = entry.pop('__depth__')
-            try:
-                source = fixed_source
-                if source is None:
-                    if picked.depth_info not in infos:
-                        summary.dropped['no_camera_info'] += 1
-                        continue
-                    source = CameraModel.from_camera_info(infos[picked.depth_info], settings.values['calibration'])
-                rgb_msg = infos.get(picked.rgb_info) if picked.rgb_info else None
-                if fixed_target is not None:
-                    rgb = fixed_target
-                elif rgb_msg is not None:
-                    rgb = CameraModel.from_camera_info(rgb_msg, settings.values['calibration'])
-                else:
+            if not _has_infos():  # a depth frame may come before its camera_info (mcap orders by log time)
+                waiting.append(entry)
+                while len(waiting) > 4 * max(1, settings.values['queue_size']):
+                    waiting.popleft()
                     summary.dropped['no_camera_info'] += 1
-                    continue
-                target = settings.target_model(rgb)
-                key = (source, target)
-                if reg_key != key:
-                    reg_key = key
-                    target_info = _target_info(ts, rgb_msg, target, settings.values['calibration'])
-                depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
-                chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
-            except TmrpError as err:
-                summary.dropped[type(err).__name__] += 1
                 continue
-            header = depth_msg.header
-            src_stamp = rgb_msg.header.stamp if (settings.values['use_rgb_timestamp'] and rgb_msg) else header.stamp
-            frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
-            hdr = bagmsg.header(ts, int(src_stamp.sec) * 1_000_000_000 + int(src_stamp.nanosec), frame_id)
-            encodings = {name: m.encoding for name, m in entry.items()}
-            future = registrar.submit(source, target, settings, depth, chans)
-            inflight.append((future, hdr, log_time, target_info, encodings, timestamp))
-            while len(inflight) > 2:
-                _drain_one()
+            _register_entry(entry)
             bar.update(timestamp, summary.frames_out)
     except BagError:
         raise
@@ -590,6 +621,9 @@ def _run(
     for rest in pending.values():
         if '__depth__' in rest:
             summary.dropped['incomplete'] += 1
+    summary.dropped['no_camera_info'] += len(waiting)
+    if not summary.dropped['no_camera_info']:
+        del summary.dropped['no_camera_info']
     bar.update(hi or reader.end_time, summary.frames_out, final=True)
 
 
@@ -619,7 +653,12 @@ def play(
         msg = f'--rate must be > 0, got {rate}'
         raise BagError(msg)
     ts2 = get_typestore(Stores.ROS2_KILTED)
-    rclpy.init()
+    # rclpy's own SIGINT handler shuts the context down under a publish call (RCLError: publisher's context is
+    # invalid); instead Ctrl-C and SIGTERM raise KeyboardInterrupt here and the player stops cleanly
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     node = rclpy.create_node('tmrp_bag_player')
     sent = 0
     try:
@@ -690,9 +729,14 @@ def play(
                 pub.wait_for_all_acked(Duration(seconds=2.0))
             time.sleep(1.0)
     finally:
+        signal.signal(signal.SIGTERM, previous)
         node.destroy_node()
         rclpy.try_shutdown()
     return sent
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt
 
 
 # ---------------------------------------------------------------------------------------------------------- CLI
@@ -707,11 +751,17 @@ def _param_values(params_file: str | None, overrides: Sequence[str]) -> dict[str
     return values
 
 
+def _channel_topic(text: str) -> tuple[str, str]:
+    name, sep, topic = text.partition('=')
+    if not sep or not name or not topic.startswith('/'):
+        msg = f'{text!r} is not NAME=/absolute/topic (e.g. ir=/camera/ir/image)'
+        raise argparse.ArgumentTypeError(msg)
+    return name, topic
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tmrp_bag``."""
-    parser = argparse.ArgumentParser(
-        prog='tmrp_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    parser = ArgumentParser(prog='tmrp_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest='command', required=True)
     p_info = sub.add_parser('info', help='summarise a bag')
     p_info.add_argument('bag', type=Path)
@@ -723,7 +773,14 @@ def main(argv: list[str] | None = None) -> int:
     p_reg.add_argument('--depth-topic')
     p_reg.add_argument('--depth-info-topic')
     p_reg.add_argument('--rgb-info-topic')
-    p_reg.add_argument('--channel-topic', action='append', default=[], metavar='NAME=TOPIC')
+    p_reg.add_argument(
+        '--channel-topic',
+        action='append',
+        default=[],
+        type=_channel_topic,
+        metavar='NAME=TOPIC',
+        help='e.g. ir=/cam/ir',
+    )
     p_reg.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
     p_reg.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
     p_reg.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
@@ -740,12 +797,13 @@ def main(argv: list[str] | None = None) -> int:
     p_play.add_argument('--no-clock', action='store_true')
     p_play.add_argument('--wait', type=float, default=0.0, help='seconds to wait after subscribers matched')
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     keep_large_allocations()
     try:
         if args.command == 'info':
             print(info(args.bag))
         elif args.command == 'register':
-            chan_topics = dict(item.split('=', 1) for item in args.channel_topic)
+            chan_topics = dict(args.channel_topic)
             summary = register_bag(
                 args.input,
                 args.output,
@@ -771,11 +829,15 @@ def main(argv: list[str] | None = None) -> int:
                 args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock, wait_s=args.wait
             )
             print(f'published {n} messages')
+    except (UsageError, ParameterError) as err:  # the command line: one line, status 2
+        print(f'tmrp_bag: {err}', file=sys.stderr)
+        return 2
     except (TmrpError, OSError) as err:
         print(f'tmrp_bag: {err}', file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print('tmrp_bag: interrupted; no output written', file=sys.stderr)
+        what = 'no output written' if args.command == 'register' else 'stopped'
+        print(f'tmrp_bag: interrupted; {what}', file=sys.stderr)
         return 130
     return 0
 

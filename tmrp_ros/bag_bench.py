@@ -22,10 +22,12 @@ from pathlib import Path
 from tmrp_ros.bag import register_bag
 from tmrp_ros.bag_fixtures import write_synthetic_bag
 from tmrp_ros.bench import frame_times
+from tmrp_ros.cli import ArgumentParser
 from tmrp_ros.core import warm_up
 from tmrp_ros.launching import config_path
 from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import load_yaml
+from tmrp_ros.threads import configure_threading
 
 SIZES = {'1': ((320, 288), (2560, 1440)), '2': ((640, 576), (4096, 3072))}
 
@@ -44,12 +46,13 @@ def _core_only(src_size: tuple[int, int], dst_size: tuple[int, int], method: str
 
 def main(argv: list[str] | None = None) -> int:
     """Run and print the table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--frames', type=int, default=60)
     parser.add_argument('--experiments', default='1,2')
     parser.add_argument('--method', default='zbuffer')
     parser.add_argument('--repeats', type=int, default=3)
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     keep_large_allocations()  # as tmrp_bag does
     warm_up((args.method,))
     values = load_yaml(config_path('synthetic.yaml')) | {'method': args.method}

@@ -26,12 +26,14 @@ def write_synthetic_bag(
     source_size: tuple[int, int] = (80, 72),
     target_size: tuple[int, int] = (320, 180),
     with_ir: bool = True,
+    info_delay_ns: int = 0,
 ) -> list[synthetic.SyntheticFrame]:
     """
     Write ``frames`` synthetic frames under /cam (depth/image_rect 16UC1, depth/camera_info, rgb/camera_info, ir/image).
 
     storage: ``sqlite3`` or ``mcap`` (ROS 2 bag folder at path) or ``ros1`` (a .bag file at path). Stamps are
-    1 s + k * 0.1 s, message log times equal to the stamps. Returns the frames written.
+    1 s + k * 0.1 s, message log times equal to the stamps, except that the camera_infos are logged info_delay_ns
+    later (a driver that publishes the image before its camera_info). Returns the frames written.
     """
     from rosbags.typesys import Stores, get_typestore
 
@@ -76,6 +78,7 @@ def write_synthetic_bag(
                 'ir': bagmsg.image(ts, dh, frame.ir, 'mono16'),
                 'depth': bagmsg.image(ts, dh, frame.depth_mm, '16UC1'),
             }
-            for key in topics:
-                writer.write(conns[key], stamp, serialize(msgs[key], types_[key]))
+            for key in sorted(topics, key=lambda k: k.endswith('info')):  # images first, then the infos
+                delay = info_delay_ns if key.endswith('info') else 0
+                writer.write(conns[key], stamp + delay, serialize(msgs[key], types_[key]))
     return rendered

@@ -7,11 +7,18 @@ Core benchmark: per-frame time and peak memory of each registration method at th
 that method's own; each child also times OpenCV's ``cv2.registerDepth`` (a plain splat) on the same input, in the
 same process, and prints the ratio. ``--quality`` adds the fill and error figures of each method on the ray-cast
 ground truth of experiment #1. Kernels are compiled once (numba cache) and warmed before timing.
+
+``--load`` measures what a shared robot computer does to each method: in each child, the quiet 1-thread time, the
+quiet time on every core, and the time on every core while an unrelated CPU-bound process (a spinning Python
+interpreter) occupies one core, all in the same process, with the ratio loaded / quiet 1-thread. ``--threading``
+picks the threading set-up to compare: ``passive`` (what every executable uses, :mod:`tmrp_ros.threads`),
+``active`` (libgomp's spin-wait default), ``workqueue`` or ``tbb`` (when installed).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -20,7 +27,12 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+from tmrp_ros.cli import ArgumentParser, comma_list
+
+if TYPE_CHECKING:
+    from collections.abc import Iterator
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
@@ -28,6 +40,7 @@ EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     'k4a': ((640, 576), (1280, 720)),  # a real Azure Kinect's calibration, NFOV_UNBINNED -> 720P
 }
 METHODS = ('zbuffer', 'tmrp', 'splat', 'k4a')
+THREADING = ('passive', 'active', 'workqueue', 'tbb')
 K4A_CALIBRATION = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
 
 
@@ -69,8 +82,53 @@ def frame_times(reg: Any, depth_frames: list[Any], frames: int) -> list[float]:
     return times
 
 
-def _child(experiment: str, method: str, frames: int) -> dict[str, Any]:
-    """Time one method (and cv2.registerDepth) in this process; returns the figures."""
+def _set_up_threading(threading: str) -> None:
+    """Before numba's threading layer starts: the executables' default, or a set-up to compare with it."""
+    from tmrp_ros.threads import configure_threading
+
+    if threading in {'workqueue', 'tbb'}:
+        os.environ['NUMBA_THREADING_LAYER'] = threading
+        import numba
+
+        numba.config.THREADING_LAYER = threading  # type: ignore[attr-defined]
+    configure_threading('ACTIVE' if threading == 'active' else 'PASSIVE')
+
+
+@contextlib.contextmanager
+def busy_core() -> Iterator[int]:
+    """An unrelated CPU-bound process (a spinning interpreter) pinned to the last core while the block runs."""
+    cpu = max(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 0
+    code = f'import os\nif hasattr(os, "sched_setaffinity"): os.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass'
+    proc = subprocess.Popen([sys.executable, '-c', code])
+    try:
+        time.sleep(0.3)  # running before the first timed frame
+        yield cpu
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def _load_times(reg: Any, depth_frames: list[Any], frames: int) -> dict[str, Any]:
+    """Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy."""
+    import numba
+
+    threads = numba.get_num_threads()
+    numba.set_num_threads(1)
+    one = frame_times(reg, depth_frames, frames)
+    numba.set_num_threads(threads)
+    every = frame_times(reg, depth_frames, frames)
+    with busy_core():
+        loaded = frame_times(reg, depth_frames, frames)
+    return {
+        'quiet1_ms': 1000 * statistics.median(one),
+        'quiet_ms': 1000 * statistics.median(every),
+        'loaded_ms': 1000 * statistics.median(loaded),
+        'threads': threads,
+    }
+
+
+def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, Any]:
+    """Time one method (and cv2.registerDepth, or the load figures) in this process; returns the figures."""
     import cv2
     import numpy as np
 
@@ -83,6 +141,8 @@ def _child(experiment: str, method: str, frames: int) -> dict[str, Any]:
     depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
     rss_before = _rss_mib()
     reg = Registration(source, target, t, method)  # type: ignore[arg-type]
+    if load:
+        return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames)}
     times = frame_times(reg, depth_frames, frames)
     rss_peak = _rss_mib()
     rt = t.matrix.astype(np.float32)
@@ -142,49 +202,76 @@ def _quality() -> list[dict[str, Any]]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print a table."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(
+        prog='python -m tmrp_ros.bench', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument(
         '--experiments',
-        default='1,2,k4a',
-        help='comma-separated: 1 (320x288->2560x1440), 2 (640x576->4096x3072), k4a (NFOV_UNBINNED->720P)',
+        type=comma_list(tuple(EXPERIMENTS)),
+        default=list(EXPERIMENTS),
+        help='comma-separated: 1 (320x288->2560x1440), 2 (640x576->4096x3072), k4a (640x576->1280x720)',
     )
-    parser.add_argument('--methods', default=','.join(METHODS))
-    parser.add_argument('--frames', type=int, default=30, help='timed frames per method')
+    parser.add_argument('--methods', type=comma_list(METHODS), default=list(METHODS), help=', '.join(METHODS))
+    parser.add_argument('--frames', type=_positive_int, default=30, help='timed frames per method (and per phase)')
     parser.add_argument('--quality', action='store_true', help='also print fill/error on the ray-cast truth')
+    parser.add_argument('--load', action='store_true', help='quiet 1 thread, quiet, and one core busy (see above)')
+    parser.add_argument('--threading', choices=THREADING, default='passive', help='threading set-up (see above)')
     parser.add_argument('--child', nargs=2, metavar=('EXPERIMENT', 'METHOD'), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
-        print(json.dumps(_child(args.child[0], args.child[1], args.frames)))
+        _set_up_threading(args.threading)
+        print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load)))
         return 0
+    from tmrp_ros.threads import configure_threading
+
     print(
         f'tmrp_ros core bench: {os.cpu_count()} CPUs, medians over {args.frames} frames, each method in its own '
-        'process (peak RSS is that process), cv2.registerDepth timed in the same process'
+        f'process (peak RSS is that process), threading {args.threading}'
+        + ('' if args.load else ', cv2.registerDepth timed in the same process')
     )
-    header = (
-        f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cv2 ms":>8} '
-        f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7}'
-    )
+    if args.load:
+        print('load: one core taken by an unrelated spinning process; x1 = loaded / quiet 1-thread (goal <= 1.25)')
+        header = (
+            f'{"exp":>3} {"size":>22} {"method":>8} {"1 thr ms":>9} {"quiet ms":>9} {"loaded ms":>10} {"x1":>6} '
+            f'{"quiet x":>7}'
+        )
+    else:
+        header = (
+            f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cv2 ms":>8} '
+            f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7}'
+        )
     print(header)
-    for exp in args.experiments.split(','):
+    for exp in args.experiments:
         if exp == 'k4a' and not K4A_CALIBRATION.exists():
             print(f'  (experiment k4a skipped: {K4A_CALIBRATION} not found)')
             continue
         (sw, sh), (tw, th) = EXPERIMENTS[exp]
-        for method in args.methods.split(','):
-            out = subprocess.run(
-                [sys.executable, '-m', 'tmrp_ros.bench', '--frames', str(args.frames), '--child', exp, method],
-                check=True,
-                capture_output=True,
-                text=True,
-            )
+        for method in args.methods:
+            cmd = [sys.executable, '-m', 'tmrp_ros.bench', '--frames', str(args.frames), '--child', exp, method]
+            cmd += ['--threading', args.threading] + (['--load'] if args.load else [])
+            out = subprocess.run(cmd, check=False, capture_output=True, text=True)
+            if out.returncode != 0:
+                last = (out.stderr.strip().splitlines() or ['no output'])[-1]
+                print(f'{exp:>3} {method:>8}: the benchmark child failed (status {out.returncode}): {last}')
+                continue
             r = json.loads(out.stdout.strip().splitlines()[-1])
+            size = f'{sw}x{sh}->{tw}x{th}'
+            if args.load:
+                print(
+                    f'{exp:>3} {size:>22} {method:>8} {r["quiet1_ms"]:9.2f} {r["quiet_ms"]:9.2f} '
+                    f'{r["loaded_ms"]:10.2f} {r["loaded_ms"] / r["quiet1_ms"]:6.2f} '
+                    f'{r["quiet1_ms"] / r["quiet_ms"]:7.2f}',
+                    flush=True,
+                )
+                continue
             print(
-                f'{exp:>3} {f"{sw}x{sh}->{tw}x{th}":>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} '
+                f'{exp:>3} {size:>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} '
                 f'{r["cv2_median_ms"]:8.1f} {r["cv2_median_ms"] / r["median_ms"]:8.1f} '
                 f'{r["rss_peak_mib"]:8.0f} {r["rss_before_mib"]:7.0f}',
                 flush=True,
             )
     if args.quality:
+        configure_threading()
         print('\nquality at #1 on the ray-cast truth (wrong: |dz| > 2 %; leak: filled where the source cannot see)')
         print(f'{"method":>8} {"filled %":>9} {"wrong %":>8} {"leak %":>7} {"shadows filled %":>17}')
         for q in _quality():
@@ -193,6 +280,17 @@ def main(argv: list[str] | None = None) -> int:
                 f'{q["shadow_filled_pct"]:17.2f}'
             )
     return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        msg = f'{text!r} is not a positive integer'
+        raise argparse.ArgumentTypeError(msg)
+    return value
 
 
 if __name__ == '__main__':

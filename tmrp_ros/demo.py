@@ -23,7 +23,9 @@ from typing import Any
 import cv2
 import numpy as np
 
+from tmrp_ros.cli import ArgumentParser
 from tmrp_ros.launching import config_path, local_ros_env, ros_process
+from tmrp_ros.threads import configure_threading
 
 __all__ = ['colourize_depth', 'main', 'overlay']
 
@@ -142,14 +144,15 @@ def _run_viewer(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the demo and print its figures."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument('--out', default='demo_out', help='folder for the pictures and logs')
     parser.add_argument('--seconds', type=float, default=10.0, help='how long to watch once frames flow')
     parser.add_argument('--experiment', type=int, default=1, choices=(1, 2))
     parser.add_argument('--rate', type=float, default=10.0, help='publisher rate, Hz')
-    parser.add_argument('--method', default='zbuffer', choices=('zbuffer', 'tmrp', 'splat'))
+    parser.add_argument('--method', default='zbuffer', choices=('zbuffer', 'tmrp', 'splat', 'k4a'))
     parser.add_argument('--startup-timeout', type=float, default=300.0)
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = local_ros_env(int(os.environ['ROS_DOMAIN_ID']) if 'ROS_DOMAIN_ID' in os.environ else None)

@@ -18,28 +18,34 @@ import sys
 import tempfile
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from tmrp_ros.cli import ArgumentParser, comma_list
+from tmrp_ros.core.registration import METHODS
 from tmrp_ros.launching import config_path, local_ros_env, ros_process
+from tmrp_ros.threads import configure_threading
 
-__all__ = ['main']
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+__all__ = ['main', 'watch_outputs']
 
 
-def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str, Any]:
-    import rclpy
+def watch_outputs(node: Any, on_latency: Callable[[float], None]) -> dict[str, str]:
+    """
+    Subscribe node to the registered depth and /diagnostics.
+
+    on_latency gets each output's latency (ms, header stamp to this callback); the returned dict holds the register
+    node's latest /diagnostics key/values.
+    """
     from diagnostic_msgs.msg import DiagnosticArray
-    from rclpy.node import Node
     from sensor_msgs.msg import Image
 
-    rclpy.init()
-    node = Node('tmrp_e2e_subscriber')
-    arrivals: list[tuple[float, float]] = []
     diag: dict[str, str] = {}
 
     def on_image(msg: Any) -> None:
         now = node.get_clock().now().nanoseconds
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        arrivals.append((time.monotonic(), (now - stamp) / 1e6))
+        on_latency((now - (msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec)) / 1e6)
 
     def on_diag(msg: Any) -> None:
         for st in msg.status:
@@ -48,6 +54,17 @@ def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str,
 
     node.create_subscription(Image, 'depth_registered/image_rect', on_image, 5)
     node.create_subscription(DiagnosticArray, '/diagnostics', on_diag, 10)
+    return diag
+
+
+def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str, Any]:
+    import rclpy
+    from rclpy.node import Node
+
+    rclpy.init()
+    node = Node('tmrp_e2e_subscriber')
+    arrivals: list[tuple[float, float]] = []
+    diag = watch_outputs(node, lambda latency_ms: arrivals.append((time.monotonic(), latency_ms)))
     end = time.monotonic() + startup_timeout
     while not arrivals and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
@@ -80,14 +97,15 @@ def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str,
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print one line per experiment."""
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument('--experiments', default='1,2')
+    parser = ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument('--experiments', type=comma_list(('1', '2')), default=['1', '2'], help='1, 2 or 1,2')
     parser.add_argument('--rate', type=float, default=30.0, help='publisher rate, Hz')
     parser.add_argument('--seconds', type=float, default=15.0, help='measured seconds per experiment')
     parser.add_argument('--warmup', type=float, default=3.0)
-    parser.add_argument('--method', default='zbuffer')
+    parser.add_argument('--method', choices=METHODS, default='zbuffer')
     parser.add_argument('--ir', action='store_true', help='also register the IR channel')
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     env = local_ros_env(int(os.environ['ROS_DOMAIN_ID']) if 'ROS_DOMAIN_ID' in os.environ else None)
     os.environ.update(env)
     print(
@@ -100,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     logs = Path(tempfile.mkdtemp(prefix='tmrp_e2e_'))
     sizes = {'1': '320x288->2560x1440', '2': '640x576->4096x3072'}
-    for exp in args.experiments.split(','):
+    for exp in args.experiments:
         pub = [
             '-p',
             f'rate:={args.rate}',

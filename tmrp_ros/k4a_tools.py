@@ -27,8 +27,10 @@ import numpy as np
 import yaml
 
 from tmrp_ros import bagmsg
+from tmrp_ros.cli import ArgumentParser
 from tmrp_ros.core import TmrpError
 from tmrp_ros.core.k4a import COLOR_RESOLUTIONS, DEPTH_MODES, K4aCalibration
+from tmrp_ros.threads import configure_threading
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -65,9 +67,9 @@ class K4aRecording:
         return K4aCalibration.from_json(self.calibration_json, self.depth_mode, self.color_resolution)
 
 
-def read_recording(path: Path) -> K4aRecording:
+def read_recording(path: Path, *, frames: bool = True) -> K4aRecording:
     """
-    Read an Azure Kinect MKV with PyAV.
+    Read an Azure Kinect MKV with PyAV (with frames=False only its calibration and modes).
 
     Raises:
         K4aRecordingError: not readable, no calibration attachment, no depth track, an unknown mode.
@@ -77,10 +79,11 @@ def read_recording(path: Path) -> K4aRecording:
     except ImportError:
         msg = 'reading MKV recordings needs PyAV: pip install av'
         raise K4aRecordingError(msg) from None
+    _check_matroska(path)
     try:
         container = av.open(str(path))
     except Exception as err:
-        msg = f'{path}: cannot open the recording: {err}'
+        msg = f'{path}: cannot open the recording: {getattr(err, "strerror", None) or err}'
         raise K4aRecordingError(msg) from None
     with container:
         calib = None
@@ -115,13 +118,13 @@ def read_recording(path: Path) -> K4aRecording:
         if res not in COLOR_RESOLUTIONS:
             msg = f'{path}: unknown colour mode {color_mode!r}'
             raise K4aRecordingError(msg)
-        frames: dict[int, K4aFrame] = {}
-        for packet in container.demux():
+        captures: dict[int, K4aFrame] = {}
+        for packet in container.demux() if frames else ():
             kind = tracks.get(packet.stream.index)
             if kind is None or packet.size == 0 or packet.pts is None:
                 continue
             stamp = int(packet.pts * packet.time_base * 1_000_000_000)
-            frame = frames.setdefault(stamp, K4aFrame(stamp))
+            frame = captures.setdefault(stamp, K4aFrame(stamp))
             data = bytes(packet)
             w, h = sizes[packet.stream.index]
             if kind in ('depth', 'ir'):
@@ -133,7 +136,30 @@ def read_recording(path: Path) -> K4aRecording:
                 frame.color = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
             else:
                 frame.color = np.frombuffer(data, np.uint8).reshape(h, w, 4)[..., :3].copy()
-    return K4aRecording(calib, str(depth_mode), res, [frames[k] for k in sorted(frames)])
+    return K4aRecording(calib, str(depth_mode), res, [captures[k] for k in sorted(captures)])
+
+
+#: Every Matroska (and so every k4arecorder MKV) file starts with the EBML magic number.
+_EBML_MAGIC = bytes.fromhex('1a45dfa3')
+
+
+def _check_matroska(path: Path) -> None:
+    """Refuse a file that is not a Matroska recording with a clear line (PyAV would say 'Invalid data')."""
+    try:
+        with path.open('rb') as f:
+            head = f.read(4)
+    except OSError as err:
+        msg = f'{path}: cannot read the recording: {err.strerror or err}'
+        raise K4aRecordingError(msg) from None
+    if head != _EBML_MAGIC:
+        msg = f'{path}: not a Matroska (MKV) recording (no EBML header); give a k4arecorder .mkv file'
+        raise K4aRecordingError(msg)
+
+
+def read_modes(path: Path) -> tuple[str, str]:
+    """(depth mode, colour resolution) from a recording's K4A_DEPTH_MODE and K4A_COLOR_MODE track tags."""
+    rec = read_recording(path, frames=False)
+    return rec.depth_mode, rec.color_resolution
 
 
 def write_calibration_files(cal: K4aCalibration, out_dir: Path) -> list[Path]:
@@ -149,6 +175,9 @@ def write_calibration_files(cal: K4aCalibration, out_dir: Path) -> list[Path]:
         '/**': {
             'ros__parameters': {
                 'calibration': 'raw',
+                'method': 'k4a',
+                'depth_camera_info_url': depth_yaml.resolve().as_uri(),
+                'rgb_camera_info_url': rgb_yaml.resolve().as_uri(),
                 'extrinsic': {
                     'translation': [float(v) for v in t.translation],
                     'rotation': [float(v) for v in t.quaternion_xyzw],
@@ -159,30 +188,64 @@ def write_calibration_files(cal: K4aCalibration, out_dir: Path) -> list[Path]:
     }
     header = (
         f'# tmrp_register_node parameters for this Azure Kinect ({cal.depth_mode} -> {cal.color_resolution}):\n'
-        '# the factory depth -> colour extrinsic; camera_infos in the YAML files beside this one.\n'
+        '# the factory depth -> colour extrinsic, the SDK-congruent method, and the camera_infos from the YAML files\n'
+        '# beside this one (depth_camera_info_url, rgb_camera_info_url: the topics are then not needed).\n'
     )
     params.write_text(header + yaml.safe_dump(doc, sort_keys=False))
     return [depth_yaml, rgb_yaml, params]
 
 
+DEFAULT_DEPTH_MODE = 'NFOV_UNBINNED'
+DEFAULT_COLOR_RESOLUTION = '720P'
+
+
+def _modes(path: Path, depth_mode: str | None, color_resolution: str | None) -> tuple[str, str]:
+    """The modes to use: a recording's own tags (a contradicting flag is refused), else the flags or defaults."""
+    if path.suffix.lower() != '.mkv':
+        return depth_mode or DEFAULT_DEPTH_MODE, color_resolution or DEFAULT_COLOR_RESOLUTION
+    tag_depth, tag_color = read_modes(path)
+    for flag, given, tag in (
+        ('--depth-mode', depth_mode, tag_depth),
+        ('--color-resolution', color_resolution, tag_color),
+    ):
+        if given is not None and given != tag:
+            msg = f'{flag} {given} contradicts the recording, which was made in {tag} ({path})'
+            raise K4aRecordingError(msg)
+    return tag_depth, tag_color
+
+
 def _calibration_text(path: Path) -> str:
     if path.suffix.lower() == '.mkv':
-        return read_recording(path).calibration_json
+        return read_recording(path, frames=False).calibration_json
     return path.read_text()
 
 
 def calibration_main(argv: list[str] | None = None) -> int:
     """Entry point of ``tmrp_k4a_calibration``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog='tmrp_k4a_calibration', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument('calibration', type=Path, help='raw calibration JSON, or an Azure Kinect MKV recording')
-    parser.add_argument('--depth-mode', default='NFOV_UNBINNED', choices=sorted(DEPTH_MODES))
-    parser.add_argument('--color-resolution', default='720P', choices=sorted(COLOR_RESOLUTIONS))
+    parser.add_argument(
+        '--depth-mode',
+        choices=sorted(DEPTH_MODES),
+        help=f"default: the MKV's K4A_DEPTH_MODE tag, or {DEFAULT_DEPTH_MODE} for a JSON file",
+    )
+    parser.add_argument(
+        '--color-resolution',
+        choices=sorted(COLOR_RESOLUTIONS),
+        help=f"default: the MKV's K4A_COLOR_MODE tag, or {DEFAULT_COLOR_RESOLUTION} for a JSON file",
+    )
     parser.add_argument('--out-dir', type=Path, required=True)
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     try:
-        cal = K4aCalibration.from_json(_calibration_text(args.calibration), args.depth_mode, args.color_resolution)
+        depth_mode, color_resolution = _modes(args.calibration, args.depth_mode, args.color_resolution)
+    except K4aRecordingError as err:
+        print(f'tmrp_k4a_calibration: {err}', file=sys.stderr)
+        return 2
+    try:
+        cal = K4aCalibration.from_json(_calibration_text(args.calibration), depth_mode, color_resolution)
         for p in write_calibration_files(cal, args.out_dir):
             print(f'wrote {p}')
     except (TmrpError, OSError) as err:
@@ -306,7 +369,7 @@ def register_recording(
 
 def register_main(argv: list[str] | None = None) -> int:
     """Entry point of ``tmrp_k4a_register``."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog='tmrp_k4a_register', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument('recording', type=Path)
@@ -316,6 +379,7 @@ def register_main(argv: list[str] | None = None) -> int:
     parser.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
     parser.add_argument('--overwrite', action='store_true')
     args = parser.parse_args(argv)
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     if args.out is None and args.png is None:
         parser.error('give --out and/or --png')
     try:
@@ -327,6 +391,9 @@ def register_main(argv: list[str] | None = None) -> int:
             storage=args.storage,
             overwrite=args.overwrite,
         )
+    except K4aRecordingError as err:  # not a recording, no calibration, an output that exists: the arguments
+        print(f'tmrp_k4a_register: {err}', file=sys.stderr)
+        return 2
     except (TmrpError, OSError) as err:
         print(f'tmrp_k4a_register: {err}', file=sys.stderr)
         return 1

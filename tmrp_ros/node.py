@@ -11,14 +11,17 @@ RGB camera_info with ``use_rgb_timestamp``). Status on ``/diagnostics``.
 
 Threading: the executor thread only caches camera_infos and matches channels to depth by exact stamp; a worker
 thread registers, with a latest-frame-wins hand-off (a frame still waiting when a newer one is complete is dropped
-and counted). Kernels are compiled and warmed before anything is subscribed. Bad input drops that frame with a
-throttled warning naming the problem and a counter; the node keeps running.
+and counted). The configured method's kernels are compiled (or loaded from numba's cache) and warmed before anything
+is subscribed, with progress lines; another method set at runtime compiles on a thread of its own while the previous
+one keeps serving. Bad input drops that frame with a warning throttled per reason and a counter; the node keeps
+running. With no input for a few seconds it warns, naming each topic it waits on and what each has received.
 """
 
 from __future__ import annotations
 
 import collections
 import statistics
+import sys
 import threading
 import time
 from typing import TYPE_CHECKING, Any
@@ -35,8 +38,10 @@ from sensor_msgs.msg import CameraInfo, Image
 from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration, TmrpError, warm_up
 from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
+from tmrp_ros.core.registration import check_source_size
 from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import PARAMETERS, ParameterError, Settings, validate
+from tmrp_ros.threads import configure_threading
 
 if TYPE_CHECKING:
     from collections.abc import Callable
@@ -48,6 +53,8 @@ __all__ = ['RegisterNode', 'main', 'spin_node']
 #: Parameters whose change needs a restart (they shape subscriptions and publishers).
 RESTART_ONLY = ('channels', 'input_qos', 'output_qos', 'queue_size', 'use_tf', 'diagnostics_period')
 _WARN_PERIOD_S = 5.0
+#: Seconds without a registered frame after which the node says what it waits for (and again every period).
+WAIT_WARN_S = 5.0
 
 
 def _stamp_ns(stamp: Any) -> int:
@@ -86,9 +93,17 @@ class RegisterNode(Node):
         """Declare parameters, warm the kernels, then create publishers, subscriptions and the worker."""
         super().__init__('tmrp_register_node', **kwargs)
         # -- parameters (one schema: tmrp_ros.params)
+        # dynamic typing: a wrong type (queue_size:=abc) reaches our validation, which names the parameter, the value
+        # and what is allowed, instead of failing inside rclpy
         for p in PARAMETERS:
-            self.declare_parameter(p.name, p.default, ParameterDescriptor(description=p.description))
+            self.declare_parameter(
+                p.name, p.default, ParameterDescriptor(description=p.description, dynamic_typing=True)
+            )
         self._settings: Settings = validate({p.name: self.get_parameter(p.name).value for p in PARAMETERS})
+        known = {p.name for p in PARAMETERS} | {'use_sim_time', 'start_type_description_service'}
+        for name in sorted(getattr(self, '_parameter_overrides', {})):
+            if name not in known and not name.startswith('qos_overrides.'):
+                self.get_logger().warning(f'parameter {name!r} is not a parameter of this node (a typo?); ignored')
         self._pending_settings: Settings | None = None
         self.add_on_set_parameters_callback(self._on_set_parameters)
         v = self._settings.values
@@ -113,11 +128,20 @@ class RegisterNode(Node):
         self._reg_key: tuple[Any, ...] | None = None
         self._reg_built: tuple[Any, ...] | None = None  # (source, target, extrinsic, options) of _registration
         self._target_info: CameraInfo | None = None
+        self._received: collections.Counter[str] = collections.Counter()  # per input topic key
+        self._warned_at: dict[str, float] = {}  # drop reason -> last warning (monotonic)
+        self._last_out = time.monotonic()
+        self._effective: tuple[Settings, str, Settings] | None = None  # (requested, method, settings used)
 
-        # -- kernels compiled (or loaded from numba's cache) before anything is subscribed
-        t0 = time.monotonic()
-        warm_up()
-        self.get_logger().info(f'kernels ready in {time.monotonic() - t0:.1f} s')
+        # -- the configured method's kernels, compiled (or loaded from numba's cache) before anything is subscribed;
+        # other methods compile on first use (see _on_set_parameters)
+        self.get_logger().info(configure_threading(None))
+        self._ready: set[str] = set()
+        self._compiling: dict[str, threading.Thread] = {}
+        self._serving = str(v['method'])
+        seconds = warm_up((self._serving,), progress=self._log_info)
+        self._ready.add(self._serving)
+        self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
 
         # -- optional TF
         self._tf_buffer: Any = None
@@ -166,6 +190,7 @@ class RegisterNode(Node):
             for name in self._settings.channels
         ]
         self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
+        self._wait_timer = self.create_timer(WAIT_WARN_S, self._check_waiting)
         self._diag_last = (time.monotonic(), 0)
         self.get_logger().info(
             f'registering {self.resolve_topic_name("depth/image_rect")} into the RGB camera with method '
@@ -187,7 +212,48 @@ class RegisterNode(Node):
             return SetParametersResult(successful=False, reason=str(err))
         with self._lock:
             self._pending_settings = settings
+        self._compile_in_background(str(settings.values['method']))
         return SetParametersResult(successful=True)
+
+    def _log_info(self, text: str) -> None:
+        self.get_logger().info(text)
+
+    def _compile_in_background(self, method: str) -> None:
+        """Compile a method's kernels on a thread of its own; the worker keeps serving the last ready method."""
+        with self._lock:
+            if method in self._ready or method in self._compiling:
+                return
+
+            def run() -> None:
+                try:
+                    seconds = warm_up((method,), progress=self._log_info)
+                except Exception as err:  # a compile failure must not take the node down
+                    self.get_logger().error(f'compiling {method} failed: {type(err).__name__}: {err}')
+                    return
+                with self._lock:
+                    self._ready.add(method)
+                    self._compiling.pop(method, None)
+                self.get_logger().info(f'{method} kernels ready in {seconds:.1f} s: switching to {method}')
+
+            thread = threading.Thread(target=run, name=f'tmrp_compile_{method}', daemon=True)
+            self._compiling[method] = thread
+        self.get_logger().info(f'method {method}: compiling its kernels; {self._serving} serves until they are ready')
+        thread.start()
+
+    def _settings_in_use(self, settings: Settings) -> Settings:
+        """The settings a frame runs with: the requested ones, or with the last ready method while one compiles."""
+        method = str(settings.values['method'])
+        with self._lock:
+            ready = method in self._ready
+        if ready:
+            self._serving = method
+            return settings
+        cached = self._effective
+        if cached is not None and cached[0] is settings and cached[1] == self._serving:
+            return cached[2]
+        used = validate({**settings.values, 'method': self._serving})
+        self._effective = (settings, self._serving, used)
+        return used
 
     # ------------------------------------------------------------------ executor-side callbacks
     def _has_subscribers(self) -> bool:
@@ -197,6 +263,7 @@ class RegisterNode(Node):
 
     def _on_depth_info(self, msg: CameraInfo) -> None:
         with self._lock:
+            self._received['depth_info'] += 1
             old = self._depth_info
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
@@ -204,6 +271,7 @@ class RegisterNode(Node):
 
     def _on_rgb_info(self, msg: CameraInfo) -> None:
         with self._lock:
+            self._received['rgb_info'] += 1
             old = self._rgb_info
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
@@ -212,11 +280,14 @@ class RegisterNode(Node):
     def _on_depth(self, msg: Image) -> None:
         with self._lock:
             self._frames_in += 1
+            self._received['depth'] += 1
         if not self._has_subscribers():
             return
         self._offer(_stamp_ns(msg.header.stamp), depth=msg)
 
     def _on_channel(self, name: str, msg: Image) -> None:
+        with self._lock:
+            self._received[f'channel:{name}'] += 1
         if not self._has_subscribers():
             return
         self._offer(_stamp_ns(msg.header.stamp), channel=(name, msg))
@@ -286,20 +357,67 @@ class RegisterNode(Node):
                 self._drop('internal', f'{type(err).__name__}: {err}')
 
     def _drop(self, reason: str, text: str) -> None:
+        """Count a dropped frame; warn at most once per _WARN_PERIOD_S for each reason (rclpy throttles per call site)."""
+        now = time.monotonic()
         with self._lock:
             self._dropped[reason] += 1
-        self.get_logger().warning(f'dropped a frame ({reason}): {text}', throttle_duration_sec=_WARN_PERIOD_S)
+            count = self._dropped[reason]
+            due = now - self._warned_at.get(reason, -float('inf')) >= _WARN_PERIOD_S
+            if due:
+                self._warned_at[reason] = now
+        if due:
+            self.get_logger().warning(f'dropped a frame ({reason}, {count} so far): {text}')
+
+    def _check_waiting(self) -> None:
+        """After WAIT_WARN_S without a registered frame, say which topics the node waits on and what they got."""
+        with self._lock:
+            idle = time.monotonic() - self._last_out
+            received = dict(self._received)
+        if idle < WAIT_WARN_S:
+            return
+        if not self._has_subscribers():
+            self.get_logger().info(
+                f'no subscriber on {self.resolve_topic_name("depth_registered/image_rect")} or the other outputs: '
+                'not registering (it starts when one subscribes)',
+                throttle_duration_sec=60.0,
+            )
+            return
+        v = self._settings.values
+        topics = [('depth', 'depth/image_rect')]
+        if not v['depth_camera_info_url']:
+            topics.append(('depth_info', 'depth/camera_info'))
+        if not v['rgb_camera_info_url']:
+            topics.append(('rgb_info', 'rgb/camera_info'))
+        topics += [(f'channel:{n}', f'{n}/image') for n in self._settings.channels]
+        parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in topics]
+        with self._lock:
+            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._dropped.items()))
+        self.get_logger().warning(
+            f'no frame registered for {idle:.0f} s; waiting on '
+            + ', '.join(parts)
+            + (f'; dropped: {drops}' if drops else '')
+        )
 
     def _registration_for(
-        self, depth_info: CameraInfo, rgb_info: CameraInfo, generation: int, settings: Settings
+        self, depth_info: CameraInfo | None, rgb_info: CameraInfo | None, generation: int, settings: Settings
     ) -> Registration:
         # camera_infos unchanged, same parameters (the extrinsic may come from TF per frame): reuse
         key = (generation, settings.extrinsic, tuple(sorted(map(str, settings.values.items()))))
         if self._registration is not None and self._reg_key == key:
             return self._registration
         calibration = settings.values['calibration']
-        source = CameraModel.from_camera_info(depth_info, calibration)
-        rgb = CameraModel.from_camera_info(rgb_info, calibration)
+        if settings.depth_calibration is not None:
+            source = settings.depth_calibration
+        else:
+            assert depth_info is not None
+            # a camera_info may claim any size: refuse absurd ones before a ray table is built for them
+            check_source_size(int(depth_info.height), int(depth_info.width), settings.values['max_source_pixels'])
+            source = CameraModel.from_camera_info(depth_info, calibration)
+        if settings.rgb_calibration is not None:
+            rgb = settings.rgb_calibration
+        else:
+            assert rgb_info is not None
+            rgb = CameraModel.from_camera_info(rgb_info, calibration)
         target = settings.target_model(rgb)
         extrinsic = settings.extrinsic
         options = settings.registration_options
@@ -310,7 +428,10 @@ class RegisterNode(Node):
         reg = Registration(source, target, extrinsic, **options)
         self._reg_built = built
         info = CameraInfo()
-        msgconv.target_camera_info(info, rgb_info, target, calibration)
+        if settings.rgb_calibration is not None:
+            msgconv.fill_camera_info(info, target)
+        else:
+            msgconv.target_camera_info(info, rgb_info, target, calibration)
         self._target_info = info
         self._registration = reg
         self._reg_key = key
@@ -319,7 +440,7 @@ class RegisterNode(Node):
         )
         return reg
 
-    def _extrinsic_from_tf(self, depth_info: CameraInfo, rgb_info: CameraInfo, settings: Settings) -> Settings:
+    def _extrinsic_from_tf(self, depth_frame: str, rgb_frame: str, settings: Settings) -> Settings:
         """With use_tf, replace the parameter extrinsic by TF's rgb <- depth transform when it is available."""
         if self._tf_buffer is None:
             return settings
@@ -327,8 +448,8 @@ class RegisterNode(Node):
             import rclpy.time
 
             tf = self._tf_buffer.lookup_transform(
-                rgb_info.header.frame_id,
-                depth_info.header.frame_id,
+                rgb_frame,
+                depth_frame,
                 rclpy.time.Time(),
                 timeout=rclpy.duration.Duration(seconds=0.05),
             )
@@ -361,8 +482,11 @@ class RegisterNode(Node):
         t_start = time.perf_counter()
         depth_msg = frame.depth
         assert depth_msg is not None
-        if depth_info is None or rgb_info is None:
-            missing = ' and '.join(n for n, m in (('depth', depth_info), ('rgb', rgb_info)) if m is None)
+        settings = self._settings_in_use(settings)
+        need_depth = depth_info is None and settings.depth_calibration is None
+        need_rgb = rgb_info is None and settings.rgb_calibration is None
+        if need_depth or need_rgb:
+            missing = ' and '.join(n for n, m in (('depth', need_depth), ('rgb', need_rgb)) if m)
             self._drop('no_camera_info', f'no {missing} camera_info received yet')
             return
         stamp = _stamp_ns(depth_msg.header.stamp)
@@ -371,8 +495,9 @@ class RegisterNode(Node):
             self._drop('time_backwards', 'depth stamp went backwards (bag loop?); re-syncing from the next frame')
             return
         self._last_stamp_ns = stamp
+        rgb_frame = rgb_info.header.frame_id if rgb_info is not None else settings.values['rgb_frame_id']
         if settings.values['use_tf']:
-            settings = self._extrinsic_from_tf(depth_info, rgb_info, settings)
+            settings = self._extrinsic_from_tf(depth_msg.header.frame_id, rgb_frame, settings)
         reg = self._registration_for(depth_info, rgb_info, generation, settings)
         depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
         channels = {name: msgconv.image_to_array(m) for name, m in frame.channels.items()}
@@ -383,9 +508,9 @@ class RegisterNode(Node):
         result = reg.register(depth, channels)
         out_depth = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
         header = depth_msg.header
-        if settings.values['use_rgb_timestamp']:
+        if settings.values['use_rgb_timestamp'] and rgb_info is not None:
             header.stamp = rgb_info.header.stamp
-        header.frame_id = rgb_info.header.frame_id
+        header.frame_id = rgb_frame
         img = Image()
         img.header = header
         msgconv.fill_image(img, out_depth)
@@ -407,6 +532,7 @@ class RegisterNode(Node):
             self._process_ms.append(1000.0 * (time.perf_counter() - t_start))
             self._latency_ms.append((now_ns - _stamp_ns(header.stamp)) / 1e6)
             self._out_times.append(time.monotonic())
+            self._last_out = time.monotonic()
 
     # ------------------------------------------------------------------ diagnostics
     def stats(self) -> dict[str, Any]:
@@ -455,40 +581,91 @@ class RegisterNode(Node):
         self._pub_diag.publish(arr)
 
     def destroy_node(self) -> None:
-        """Stop the worker, then the node."""
-        with self._lock:
-            self._stop = True
-            self._wake.notify_all()
-        self._worker.join(timeout=5.0)
+        """Stop the worker, then the node (also after a constructor that failed half way)."""
+        lock = getattr(self, '_lock', None)
+        if lock is not None:
+            with lock:
+                self._stop = True
+                self._wake.notify_all()
+            worker = getattr(self, '_worker', None)
+            if worker is not None and worker.is_alive():
+                worker.join(timeout=5.0)
         super().destroy_node()
+
+
+def usage(executable: str, summary: str, parameters: tuple[Any, ...]) -> str:
+    """--help text of a node executable: what it does, how to pass parameters, each parameter with its default."""
+    lines = [
+        f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... --params-file FILE -r FROM:=TO ...]',
+        '',
+        summary,
+        '',
+        'parameters (default; -p name:=value or --params-file):',
+    ]
+    for p in parameters:
+        choices = f' [{" | ".join(p.choices)}]' if p.choices else ''
+        lines.append(f'  {p.name} (default {p.default!r}){choices}')
+        lines.append(f'      {p.description}')
+    return '\n'.join(lines)
+
+
+def wants_help(args: list[str] | None) -> bool:
+    """True when -h or --help comes before any --ros-args (the arguments that are the program's own)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    own = argv[: argv.index('--ros-args')] if '--ros-args' in argv else argv
+    return any(a in ('-h', '--help') for a in own)
 
 
 def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
     """
     Init rclpy, build the node, spin it until Ctrl-C or the context ends, then clean up (Humble-portable form).
 
-    A TmrpError while building (bad parameters) prints one line and exits with status 2.
+    Anything that goes wrong at start-up (bad parameters or ROS arguments, a wrong type) prints one line naming it
+    and exits with status 2, without a traceback.
     """
-    rclpy.init(args=args)
+    try:
+        rclpy.init(args=args)
+    except Exception as err:
+        print(f'{name}: cannot start: {_one_line(err)}', file=sys.stderr)
+        raise SystemExit(2) from None
     node: Node | None = None
     try:
-        node = factory()
+        try:
+            node = factory()
+        except (TmrpError, *_rclpy_parameter_errors()) as err:  # type: ignore[misc]
+            print(f'{name}: {_one_line(err)}', file=sys.stderr)
+            raise SystemExit(2) from None
         executor = SingleThreadedExecutor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except TmrpError as err:
-        print(f'{name}: {err}')
-        raise SystemExit(2) from None
     finally:
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
 
 
+def _rclpy_parameter_errors() -> tuple[type[Exception], ...]:
+    """The parameter exceptions of rclpy (a parameter type it refuses before we see the value)."""
+    from rclpy import exceptions
+
+    names = ('ParameterException', 'InvalidParameterTypeException', 'InvalidParameterValueException')
+    return tuple(getattr(exceptions, n) for n in names if hasattr(exceptions, n))
+
+
+def _one_line(err: BaseException) -> str:
+    text = ' '.join(str(err).split())
+    return text or type(err).__name__
+
+
 def main(args: list[str] | None = None) -> None:
-    """Run the node until shutdown (Ctrl-C or the ROS context ending)."""
+    """Run the node until shutdown (Ctrl-C or the ROS context ending); --help prints its parameters."""
+    if wants_help(args):
+        summary = '\n\n'.join((__doc__ or '').strip().split('\n\n')[:2]).split(': ', 1)[-1]
+        print(usage('tmrp_register_node', summary, PARAMETERS))
+        return
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     keep_large_allocations()  # every frame moves image-sized buffers: keep them in the heap (tmrp_ros.memory)
     spin_node(RegisterNode, 'tmrp_register_node', args)
 

@@ -10,8 +10,10 @@ of values and returns :class:`Settings`, which turns them into the options :clas
 
 from __future__ import annotations
 
+import array
 import dataclasses
 import math
+import urllib.parse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -57,7 +59,14 @@ class Parameter:
 PARAMETERS: tuple[Parameter, ...] = (
     Parameter('queue_size', 5, 'Depth of the input subscriptions and of the exact-time match of channels to depth.'),
     Parameter('use_rgb_timestamp', False, 'Stamp outputs with the RGB camera_info stamp instead of the depth stamp.'),
-    Parameter('method', 'zbuffer', 'zbuffer (nearest surface, discontinuity guard), tmrp (the paper), splat.', METHODS),
+    Parameter(
+        'method',
+        'zbuffer',
+        'zbuffer (nearest surface, discontinuity guard), tmrp (the paper), splat (one point per pixel), k4a (the '
+        'Azure Kinect SDK). A method other than the one the node started with compiles in the background on first '
+        'use (the previous one keeps serving until it is ready).',
+        METHODS,
+    ),
     Parameter('filter', 'min', "TMRP's reference filter (method tmrp only).", ('min', 'max', 'none')),
     Parameter('discontinuity_ratio', 0.05, 'zbuffer: skip triangles with (z_max - z_min) > ratio * z_min.'),
     Parameter('depth_min', 0.0, 'Source depths at or below this are invalid, metres.'),
@@ -79,6 +88,24 @@ PARAMETERS: tuple[Parameter, ...] = (
         'rectified: use P (image_rect, like depth_image_proc); raw: use K and D.',
         ('rectified', 'raw'),
     ),
+    Parameter(
+        'depth_camera_info_url',
+        '',
+        'file:// URL of a camera_calibration YAML for the depth camera, used instead of depth/camera_info (for '
+        "drivers that publish none or a wrong one); '' uses the topic.",
+    ),
+    Parameter(
+        'rgb_camera_info_url',
+        '',
+        "file:// URL of a camera_calibration YAML for the RGB camera, used instead of rgb/camera_info; '' uses the "
+        'topic.',
+    ),
+    Parameter(
+        'rgb_frame_id',
+        'rgb_camera_optical_frame',
+        'frame_id of the outputs when rgb_camera_info_url is set and no rgb/camera_info arrives (otherwise the '
+        'camera_info names the frame).',
+    ),
     Parameter('output_encoding', 'same', 'same as the input, or 16UC1 (mm) or 32FC1 (m).', ENCODING_CHOICES),
     Parameter(
         'input_qos',
@@ -91,6 +118,11 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter('target_height', 0, 'Output height; 0 takes the RGB camera_info height (times target_scale).'),
     Parameter('target_scale', 1.0, 'Scale of the output against the RGB camera_info size (when no width is set).'),
     Parameter('max_target_pixels', 50_000_000, 'Refuse outputs larger than this many pixels.'),
+    Parameter(
+        'max_source_pixels',
+        8_000_000,
+        'Refuse depth camera_infos that claim more pixels than this (checked before anything is allocated).',
+    ),
     Parameter('extrinsic.translation', [0.0, 0.0, 0.0], 'Translation of the extrinsic, metres.'),
     Parameter('extrinsic.rotation', [0.0, 0.0, 0.0, 1.0], 'Rotation of the extrinsic as a quaternion (x, y, z, w).'),
     Parameter('extrinsic.rpy', [0.0], 'Instead of rotation: roll, pitch, yaw in radians ([0.0] means unused).'),
@@ -120,6 +152,9 @@ def defaults() -> dict[str, Any]:
     return {p.name: p.default for p in PARAMETERS}
 
 
+_KIND = {float: 'numbers', str: 'strings'}
+
+
 def _check_type(param: Parameter, value: Any) -> Any:
     default = param.default
     if isinstance(default, bool):
@@ -146,10 +181,12 @@ def _check_type(param: Parameter, value: Any) -> Any:
             raise ParameterError(msg)
         return value
     if isinstance(default, list):
-        if not isinstance(value, list | tuple):
-            msg = f'{param.name} must be a list, got {value!r}'
-            raise ParameterError(msg)
+        if isinstance(value, array.array) or (hasattr(value, 'tolist') and not isinstance(value, str | bytes)):
+            value = value.tolist()  # what rclpy hands over for ros2 param set of a double or integer array
         kind = type(default[0])
+        if not isinstance(value, list | tuple):
+            msg = f'{param.name} must be a list of {_KIND[kind]} (e.g. {param.default!r}), got {value!r}'
+            raise ParameterError(msg)
         out: list[Any] = []
         for item in value:
             if kind is float and isinstance(item, int | float) and not isinstance(item, bool):
@@ -157,7 +194,7 @@ def _check_type(param: Parameter, value: Any) -> Any:
             elif kind is str and isinstance(item, str):
                 out.append(item)
             else:
-                msg = f'{param.name} must be a list of {kind.__name__}, got {value!r}'
+                msg = f'{param.name} must be a list of {_KIND[kind]} (e.g. {param.default!r}), got {value!r}'
                 raise ParameterError(msg)
         return out
     msg = f'unsupported parameter type for {param.name}'
@@ -172,6 +209,9 @@ class Settings:
     extrinsic: RigidTransform  # T_target_source
     channels: tuple[str, ...]
     interpolation: dict[str, str]
+    #: The cameras read from depth_camera_info_url / rgb_camera_info_url (None: from the topics).
+    depth_calibration: CameraModel | None = None
+    rgb_calibration: CameraModel | None = None
 
     @property
     def registration_options(self) -> dict[str, Any]:
@@ -185,6 +225,7 @@ class Settings:
             'depth_max_m': v['depth_max'] if v['depth_max'] > 0 else math.inf,
             'channel_interpolation': dict(self.interpolation),
             'max_target_pixels': v['max_target_pixels'],
+            'max_source_pixels': v['max_source_pixels'],
         }
 
     def target_model(self, rgb: CameraModel) -> CameraModel:
@@ -256,16 +297,17 @@ def validate(values: Mapping[str, Any]) -> Settings:
     ):
         msg = f'need 0 <= depth_min < depth_max (or depth_max 0), got {merged["depth_min"]}, {merged["depth_max"]}'
         raise ParameterError(msg)
-    for key in ('target_width', 'target_height', 'max_target_pixels'):
+    for key in ('target_width', 'target_height', 'max_target_pixels', 'max_source_pixels'):
         if merged[key] < 0:
             msg = f'{key} must be >= 0, got {merged[key]}'
             raise ParameterError(msg)
     if not (0 < merged['target_scale'] <= 16):
         msg = f'target_scale must be in (0, 16], got {merged["target_scale"]}'
         raise ParameterError(msg)
-    if merged['max_target_pixels'] == 0:
-        msg = 'max_target_pixels must be positive'
-        raise ParameterError(msg)
+    for key in ('max_target_pixels', 'max_source_pixels'):
+        if merged[key] == 0:
+            msg = f'{key} must be positive'
+            raise ParameterError(msg)
     if not merged['diagnostics_period'] > 0:
         msg = f'diagnostics_period must be > 0, got {merged["diagnostics_period"]}'
         raise ParameterError(msg)
@@ -286,7 +328,38 @@ def validate(values: Mapping[str, Any]) -> Settings:
             msg = f"channel_interpolation entries must be 'linear' or 'nearest', got {mode!r}"
             raise ParameterError(msg)
     interpolation = dict(zip(channels, interp or ['linear'] * len(channels), strict=True))
-    return Settings(values=merged, extrinsic=build_extrinsic(merged), channels=channels, interpolation=interpolation)
+    calibration = merged['calibration']
+    return Settings(
+        values=merged,
+        extrinsic=build_extrinsic(merged),
+        channels=channels,
+        interpolation=interpolation,
+        depth_calibration=_camera_from_url('depth_camera_info_url', merged['depth_camera_info_url'], calibration),
+        rgb_calibration=_camera_from_url('rgb_camera_info_url', merged['rgb_camera_info_url'], calibration),
+    )
+
+
+def url_path(name: str, url: str) -> Path:
+    """The file a camera_info_manager-style ``file://`` URL names (``file:///abs/cam.yaml``)."""
+    if not url.startswith('file://'):
+        msg = f"{name} must be a file:// URL (file:///path/to/camera.yaml) or '', got {url!r}"
+        raise ParameterError(msg)
+    path = Path(urllib.parse.unquote(url[len('file://') :])).expanduser()
+    if not path.is_file():
+        msg = f'{name}: {path} is not a file (from {url!r})'
+        raise ParameterError(msg)
+    return path
+
+
+def _camera_from_url(name: str, url: str, calibration: str) -> CameraModel | None:
+    if not url:
+        return None
+    path = url_path(name, url)
+    try:
+        return CameraModel.from_yaml(path, calibration)  # type: ignore[arg-type]
+    except (CalibrationError, OSError) as err:
+        msg = f'{name}: {path}: {err}'
+        raise ParameterError(msg) from None
 
 
 def load_yaml(path: str | Path, node_name: str = 'tmrp_register_node') -> dict[str, Any]:

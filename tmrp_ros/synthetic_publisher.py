@@ -24,9 +24,27 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, RigidTransform, synthetic
-from tmrp_ros.node import spin_node
+from tmrp_ros.node import spin_node, usage, wants_help
+from tmrp_ros.params import Parameter, ParameterError
+from tmrp_ros.threads import configure_threading
 
-__all__ = ['SyntheticPublisher', 'main']
+__all__ = ['PARAMETERS', 'SyntheticPublisher', 'main']
+
+PARAMETERS: tuple[Parameter, ...] = (
+    Parameter('rate', 10.0, 'Frames per second.'),
+    Parameter('experiment', 1, 'Sizes: 1 (320x288 -> 2560x1440) or 2 (640x576 -> 4096x3072).', ('1', '2')),
+    Parameter('source_width', 0, "Depth width instead of the experiment's (height keeps the aspect); 0: as is."),
+    Parameter('target_width', 0, "RGB width instead of the experiment's (height keeps the aspect); 0: as is."),
+    Parameter('distorted', False, 'Give both cameras lens distortion (rational_polynomial).'),
+    Parameter('depth_encoding', '16UC1', 'Depth encoding: 16UC1 (mm) or 32FC1 (m).', ('16UC1', '32FC1')),
+    Parameter('publish_rgb', True, 'Also publish rgb/image_rect_color (rgb8).'),
+    Parameter('publish_ir', True, 'Also publish ir/image (mono16).'),
+    Parameter('cache_frames', 8, 'Frames of the motion rendered at start and replayed in a loop.'),
+    Parameter('frames', 0, 'Stop after this many frames; 0: never.'),
+    Parameter('reliability', 'reliable', 'QoS reliability of every topic.', ('reliable', 'best_effort')),
+    Parameter('depth_frame_id', 'depth_optical_frame', 'frame_id of the depth and IR images and camera_info.'),
+    Parameter('rgb_frame_id', 'rgb_optical_frame', 'frame_id of the RGB image and camera_info.'),
+)
 
 SIZES = {1: ((320, 288), (2560, 1440)), 2: ((640, 576), (4096, 3072))}
 _COLOURS = np.array(
@@ -54,21 +72,18 @@ class SyntheticPublisher(Node):
     def __init__(self, **kwargs: Any) -> None:
         """Render the cached frames and start the timer."""
         super().__init__('tmrp_synthetic_publisher', **kwargs)
-        p: dict[str, Any] = {
-            'rate': self.declare_parameter('rate', 10.0).value,
-            'experiment': self.declare_parameter('experiment', 1).value,
-            'source_width': self.declare_parameter('source_width', 0).value,
-            'target_width': self.declare_parameter('target_width', 0).value,
-            'distorted': self.declare_parameter('distorted', False).value,
-            'depth_encoding': self.declare_parameter('depth_encoding', '16UC1').value,
-            'publish_rgb': self.declare_parameter('publish_rgb', True).value,
-            'publish_ir': self.declare_parameter('publish_ir', True).value,
-            'cache_frames': self.declare_parameter('cache_frames', 8).value,
-            'frames': self.declare_parameter('frames', 0).value,
-            'reliability': self.declare_parameter('reliability', 'reliable').value,
-            'depth_frame_id': self.declare_parameter('depth_frame_id', 'depth_optical_frame').value,
-            'rgb_frame_id': self.declare_parameter('rgb_frame_id', 'rgb_optical_frame').value,
-        }
+        p: dict[str, Any] = {d.name: self.declare_parameter(d.name, d.default).value for d in PARAMETERS}
+        for d in PARAMETERS:
+            if d.choices and str(p[d.name]) not in d.choices:
+                msg = f'{d.name} must be one of {", ".join(d.choices)}, got {p[d.name]!r}'
+                raise ParameterError(msg)
+        if not p['rate'] > 0:
+            msg = f'rate must be > 0, got {p["rate"]}'
+            raise ParameterError(msg)
+        for name in ('source_width', 'target_width', 'cache_frames', 'frames'):
+            if p[name] < 0:
+                msg = f'{name} must be >= 0, got {p[name]}'
+                raise ParameterError(msg)
         self.p = p
         (sw, sh), (tw, th) = SIZES[int(p['experiment'])]
         if p['source_width']:
@@ -140,7 +155,11 @@ class SyntheticPublisher(Node):
 
 
 def main(args: list[str] | None = None) -> None:
-    """Run the publisher until shutdown."""
+    """Run the publisher until shutdown; --help prints its parameters."""
+    if wants_help(args):
+        print(usage('tmrp_synthetic_publisher', (__doc__ or '').strip().split(': ', 1)[-1], PARAMETERS))
+        return
+    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
     spin_node(SyntheticPublisher, 'tmrp_synthetic_publisher', args)
 
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
+import time
 from typing import TYPE_CHECKING, Any, Literal
 
 import numba
@@ -34,12 +36,13 @@ from tmrp_ros.core.tmrp import (
 from tmrp_ros.core.transform import RigidTransform
 
 if TYPE_CHECKING:
-    from collections.abc import Mapping
+    from collections.abc import Callable, Mapping
 
     from numpy.typing import NDArray
 
 __all__ = [
     'DEFAULT_DISCONTINUITY_RATIO',
+    'DEFAULT_MAX_SOURCE_PIXELS',
     'METHODS',
     'Interpolation',
     'Method',
@@ -52,6 +55,10 @@ Method = Literal['zbuffer', 'tmrp', 'splat', 'k4a']
 Interpolation = Literal['linear', 'nearest']
 METHODS: tuple[str, ...] = ('zbuffer', 'tmrp', 'splat', 'k4a')
 INTERPOLATIONS: tuple[str, ...] = ('linear', 'nearest')
+
+#: Default limit on the source (depth) camera's pixel count: larger claims are refused before anything is
+#: allocated (a 2448x2048 structured-light camera has 5 MPx; the ray table and vertices take 40 bytes a pixel).
+DEFAULT_MAX_SOURCE_PIXELS = 8_000_000
 
 #: Default of the z-buffer's depth-discontinuity guard: a triangle is not drawn when
 #: (z_max - z_min) > ratio * z_min over its vertices. Measured on the ray-cast scene (core/synthetic.py): with a
@@ -83,6 +90,13 @@ class RegistrationResult:
         if self.depth.dtype == np.uint16:
             return np.asarray(self.depth != 0)
         return np.asarray(np.isfinite(self.depth))
+
+
+def check_source_size(height: int, width: int, max_pixels: int) -> None:
+    """Refuse a source camera larger than max_pixels (its ray table and vertex planes are 40 bytes a pixel)."""
+    if height * width > max_pixels:
+        msg = f'source camera of {width}x{height} = {width * height} pixels exceeds max_source_pixels ({max_pixels})'
+        raise InputError(msg)
 
 
 def _fill_for(dtype: np.dtype[Any]) -> float:
@@ -117,6 +131,7 @@ class Registration:
         channel_interpolation: ``linear`` or ``nearest`` for every channel, or a mapping name -> mode (channels not
             named are linear). ``splat`` always copies the nearest value.
         max_target_pixels: refuse larger targets (default 50 MPx).
+        max_source_pixels: refuse larger sources (default 8 MPx), before the ray table is built.
         sdk_calibration: for ``k4a``: (source K4aIntrinsics, target K4aIntrinsics, float32 rotation, float32
             translation in mm) as the SDK holds them; derived from the cameras and the transform when absent.
 
@@ -138,6 +153,7 @@ class Registration:
         depth_max_m: float = math.inf,
         channel_interpolation: Interpolation | Mapping[str, Interpolation] = 'linear',
         max_target_pixels: int = DEFAULT_MAX_TARGET_PIXELS,
+        max_source_pixels: int = DEFAULT_MAX_SOURCE_PIXELS,
         sdk_calibration: tuple[Any, Any, Any, Any] | None = None,
     ) -> None:
         """Validate the calibration and options and allocate every per-calibration buffer."""
@@ -169,6 +185,7 @@ class Registration:
                     msg = f"channel_interpolation[{name!r}] must be 'linear' or 'nearest', got {mode!r}"
                     raise InputError(msg)
         check_target_size(target.height, target.width, int(max_target_pixels))
+        check_source_size(source.height, source.width, int(max_source_pixels))
 
         self.source = source
         self.target = target
@@ -180,6 +197,7 @@ class Registration:
         self.depth_max_m = dmax
         self.channel_interpolation = channel_interpolation
         self.max_target_pixels = int(max_target_pixels)
+        self.max_source_pixels = int(max_source_pixels)
 
         # -- per calibration: rays, lens parameters, buffers
         self._rays = np.ascontiguousarray(np.moveaxis(source.ray_table, 2, 0))  # (2, Hs, Ws): x plane, y plane
@@ -457,13 +475,27 @@ def _finish_channel(plane: NDArray[np.floating[Any]], dtype: np.dtype[Any]) -> N
     return out
 
 
-def warm_up(methods: tuple[str, ...] = METHODS) -> None:
+def warm_up(
+    methods: tuple[str, ...] = METHODS,
+    progress: Callable[[str], None] | None = None,
+    heartbeat_s: float = 10.0,
+) -> float:
     """
-    Compile (or load from numba's cache) every kernel the node needs, on a tiny frame.
+    Compile (or load from numba's cache) every kernel of the given methods, on a tiny frame; returns the seconds.
 
     Covers uint16 and float32 depth, distorted and undistorted lenses, and uint8/uint16/float32 channels with both
-    interpolations, so that the first real frame runs at full speed.
+    interpolations, so that the first real frame runs at full speed. With an empty cache the default method
+    (zbuffer) compiles in about 25 s on our 2-core machine, tmrp in about 65 s, splat and k4a in a few seconds;
+    from the cache each loads in well under a second. progress, when given, gets a line before each method and
+    dtype, every heartbeat_s seconds while it compiles, and when it is ready.
+
+    Raises:
+        InputError: an unknown method.
     """
+    for method in methods:
+        if method not in METHODS:
+            msg = f'method must be one of {", ".join(METHODS)}, got {method!r}'
+            raise InputError(msg)
     src = CameraModel(
         width=8, height=6, K=[[6.0, 0.0, 3.5], [0.0, 6.0, 2.5], [0.0, 0.0, 1.0]], D=(0.01, 0.0, 0.0, 0.0, 0.0)
     )
@@ -476,17 +508,53 @@ def warm_up(methods: tuple[str, ...] = METHODS) -> None:
     )
     plain = CameraModel(width=16, height=12, K=[[12.0, 0.0, 7.5], [0.0, 12.0, 5.5], [0.0, 0.0, 1.0]])
     t = RigidTransform.from_rpy([0.01, 0.0, 0.0], [0.0, 0.01, 0.0])
-    depth_mm = np.full((6, 8), 1000, np.uint16)
-    depth_m = np.full((6, 8), 1.0, np.float32)
+    depths: dict[str, NDArray[Any]] = {
+        'uint16 depth': np.full((6, 8), 1000, np.uint16),
+        'float32 depth': np.full((6, 8), 1.0, np.float32),
+    }
     chans: dict[str, NDArray[Any]] = {
         'u8': np.ones((6, 8), np.uint8),
         'u16': np.ones((6, 8), np.uint16),
         'f32': np.ones((6, 8), np.float32),
     }
+    t_all = time.monotonic()
     for method in methods:
-        for target in (dst, plain):
-            for interp in INTERPOLATIONS:
-                reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
-                used = {k: v for k, v in chans.items() if method != 'k4a' or v.dtype != np.float32}
-                reg.register(depth_mm, used)
-                reg.register(depth_m, used)
+        used = {k: v for k, v in chans.items() if method != 'k4a' or v.dtype != np.float32}
+        for label, depth in depths.items():
+            with _Heartbeat(f'{method} ({label})', progress, heartbeat_s):
+                for target in (dst, plain):
+                    for interp in INTERPOLATIONS:
+                        reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
+                        reg.register(depth, used)
+                        reg.register(depth, {})
+    return time.monotonic() - t_all
+
+
+class _Heartbeat:
+    """Progress lines around a block that may compile: before, every period seconds while it runs, after."""
+
+    def __init__(self, what: str, progress: Callable[[str], None] | None, period_s: float) -> None:
+        self._what, self._progress, self._period = what, progress, period_s
+        self._done = threading.Event()
+        self._t0 = 0.0
+        self._thread: threading.Thread | None = None
+
+    def __enter__(self) -> None:
+        self._t0 = time.monotonic()
+        if self._progress is None:
+            return
+        self._progress(f'kernels of {self._what}: compiling or loading from the cache')
+        self._thread = threading.Thread(target=self._beat, name='tmrp_warm_up_progress', daemon=True)
+        self._thread.start()
+
+    def _beat(self) -> None:
+        assert self._progress is not None
+        while not self._done.wait(self._period):
+            self._progress(f'kernels of {self._what}: still compiling, {time.monotonic() - self._t0:.0f} s')
+
+    def __exit__(self, *exc: object) -> None:
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join()
+        if self._progress is not None and exc[0] is None:
+            self._progress(f'kernels of {self._what}: ready in {time.monotonic() - self._t0:.1f} s')

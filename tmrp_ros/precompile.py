@@ -1,0 +1,43 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+tmrp_ros_precompile: compile every registration kernel into numba's cache, so the first ``ros2 run`` starts warm.
+
+The set-up (``scripts/setup_venv.sh``) runs it once after installing; run it again after upgrading numba or
+tmrp_ros. With an empty cache it takes about 25 s for zbuffer, 65 s for tmrp and a few seconds for splat and k4a on
+a 2-core machine; with a full one, a second or two. numba keeps the cache beside the installed modules, or in the
+user's cache folder when those are read-only (an apt install); ``NUMBA_CACHE_DIR`` moves it.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from tmrp_ros.cli import ArgumentParser, comma_list
+from tmrp_ros.threads import configure_threading
+
+__all__ = ['main']
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Compile the chosen methods' kernels (all by default), printing progress."""
+    from tmrp_ros.core.registration import METHODS
+
+    parser = ArgumentParser(prog='tmrp_ros_precompile', description=__doc__)
+    parser.add_argument(
+        '--methods', type=comma_list(METHODS), default=list(METHODS), help=f'comma-separated: {", ".join(METHODS)}'
+    )
+    args = parser.parse_args(argv)
+    print(f'tmrp_ros_precompile: {configure_threading()}', flush=True)
+    from tmrp_ros.core import warm_up
+
+    t0 = time.monotonic()
+    for method in args.methods:
+        warm_up((method,), progress=lambda line: print(f'tmrp_ros_precompile: {line}', flush=True))
+    print(f'tmrp_ros_precompile: {", ".join(args.methods)} ready in {time.monotonic() - t0:.1f} s', flush=True)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -5,13 +5,17 @@
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
-from tmrp_ros.core import synthetic
+from tmrp_ros.core import CameraModel, synthetic
 from tmrp_ros.launching import config_path
 from tmrp_ros.params import PARAMETERS, ParameterError, defaults, load_yaml, validate
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 
 def test_config_file_documents_every_parameter_with_its_default() -> None:
@@ -61,3 +65,43 @@ def test_bad_values_are_refused(values: dict[str, object], match: str) -> None:
     """Each bad value gets a ParameterError that names it."""
     with pytest.raises(ParameterError, match=match):
         validate(values)
+
+
+def test_array_values_as_ros2_param_set_sends_them() -> None:
+    """rclpy hands a double array over as array.array('d'): accepted like a list (it was refused)."""
+    import array
+
+    q = array.array('d', [0.0, 0.0, math.sin(0.1), math.cos(0.1)])
+    got = validate({'extrinsic.rotation': q, 'extrinsic.translation': np.array([0.1, 0.0, 0.0])})
+    assert got.values['extrinsic.rotation'] == list(q)
+    want = validate({'extrinsic.rotation': list(q), 'extrinsic.translation': [0.1, 0.0, 0.0]})
+    np.testing.assert_array_equal(got.extrinsic.matrix, want.extrinsic.matrix)
+
+
+@pytest.mark.parametrize(
+    ('name', 'value', 'words'),
+    [
+        ('queue_size', 'abc', ('queue_size', "'abc'", 'integer')),
+        ('channels', 'ir', ('channels', "'ir'", 'list of strings')),
+        ('extrinsic.rotation', 'x', ('extrinsic.rotation', 'list of numbers')),
+        ('max_source_pixels', 0, ('max_source_pixels', 'positive')),
+        ('depth_camera_info_url', '/tmp/cam.yaml', ('depth_camera_info_url', 'file://')),
+        ('rgb_camera_info_url', 'file:///no/such/cam.yaml', ('rgb_camera_info_url', '/no/such/cam.yaml')),
+    ],
+)
+def test_errors_name_the_parameter_the_value_and_what_is_allowed(name: str, value: object, words: tuple[str]) -> None:
+    with pytest.raises(ParameterError) as err:
+        validate({name: value})
+    for word in words:
+        assert word in str(err.value)
+
+
+def test_camera_info_urls_load_camera_calibration_files(tmp_path: Path) -> None:
+    source, _, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=True)
+    (tmp_path / 'd.yaml').write_text(source.to_yaml('depth'))
+    (tmp_path / 'bad.yaml').write_text('image_width: 3\n')
+    got = validate({'depth_camera_info_url': (tmp_path / 'd.yaml').as_uri(), 'calibration': 'raw'})
+    assert got.depth_calibration == CameraModel.from_yaml(tmp_path / 'd.yaml', 'raw')
+    assert got.rgb_calibration is None
+    with pytest.raises(ParameterError, match='rgb_camera_info_url'):
+        validate({'rgb_camera_info_url': (tmp_path / 'bad.yaml').as_uri()})

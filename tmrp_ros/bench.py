@@ -10,29 +10,28 @@ ground truth of experiment #1. Kernels are compiled once (numba cache) and warme
 
 ``--load`` measures what a shared robot computer does to each method: in each child, the quiet 1-thread time, the
 quiet time on every core, and the time on every core while an unrelated CPU-bound process (a spinning Python
-interpreter) occupies one core, all in the same process, with the ratio loaded / quiet 1-thread. ``--threading``
+interpreter) occupies one core, all in the same process, the three phases alternating in rounds, with the ratio
+loaded / quiet 1-thread. ``--threading``
 picks the threading set-up to compare: ``passive`` (what every executable uses, :mod:`tmrp_ros.threads`),
-``active`` (libgomp's spin-wait default), ``workqueue`` or ``tbb`` (when installed).
+``spin`` (libgomp's default: no wait policy, idle threads spin a while), ``active`` (spin for ever), ``workqueue``
+or ``tbb`` (when installed).
 """
 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import os
 import resource
+import signal
 import statistics
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 from tmrp_ros.cli import ArgumentParser, comma_list
-
-if TYPE_CHECKING:
-    from collections.abc import Iterator
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
@@ -40,7 +39,7 @@ EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     'k4a': ((640, 576), (1280, 720)),  # a real Azure Kinect's calibration, NFOV_UNBINNED -> 720P
 }
 METHODS = ('zbuffer', 'tmrp', 'splat', 'k4a')
-THREADING = ('passive', 'active', 'workqueue', 'tbb')
+THREADING = ('passive', 'spin', 'active', 'workqueue', 'tbb')
 K4A_CALIBRATION = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
 
 
@@ -91,34 +90,69 @@ def _set_up_threading(threading: str) -> None:
         import numba
 
         numba.config.THREADING_LAYER = threading  # type: ignore[attr-defined]
+    if threading == 'spin':
+        os.environ.pop('OMP_WAIT_POLICY', None)  # libgomp's own default
+        return
     configure_threading('ACTIVE' if threading == 'active' else 'PASSIVE')
 
 
-@contextlib.contextmanager
-def busy_core() -> Iterator[int]:
-    """An unrelated CPU-bound process (a spinning interpreter) pinned to the last core while the block runs."""
-    cpu = max(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 0
-    code = f'import os\nif hasattr(os, "sched_setaffinity"): os.sched_setaffinity(0, {{{cpu}}})\nwhile True: pass'
-    proc = subprocess.Popen([sys.executable, '-c', code])
-    try:
-        time.sleep(0.3)  # running before the first timed frame
-        yield cpu
-    finally:
-        proc.kill()
-        proc.wait()
+class BusyCore:
+    """
+    An unrelated CPU-bound process (a spinning interpreter) pinned to the last core, paused until ``busy(True)``.
+
+    A context manager: the process is started on entry and killed on exit; SIGSTOP / SIGCONT switch the load off and
+    on, so that quiet and loaded phases can alternate within one run (the host's own busy phases then hit both).
+    """
+
+    def __init__(self) -> None:
+        """Nothing runs until the block is entered."""
+        self.cpu = max(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else 0
+        self._proc: subprocess.Popen[bytes] | None = None
+
+    def __enter__(self) -> BusyCore:
+        code = (
+            f'import os\nif hasattr(os, "sched_setaffinity"): os.sched_setaffinity(0, {{{self.cpu}}})\nwhile True: pass'
+        )
+        self._proc = subprocess.Popen([sys.executable, '-c', code])
+        self.busy(False)
+        return self
+
+    def busy(self, on: bool) -> None:
+        """Let the spinning process run (on) or stop it (off)."""
+        assert self._proc is not None
+        self._proc.send_signal(signal.SIGCONT if on else signal.SIGSTOP)
+        if on:
+            time.sleep(0.05)  # running before the first timed frame
+
+    def __exit__(self, *exc: object) -> None:
+        assert self._proc is not None
+        self._proc.kill()
+        self._proc.wait()
 
 
-def _load_times(reg: Any, depth_frames: list[Any], frames: int) -> dict[str, Any]:
-    """Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy."""
+def _load_times(reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5) -> dict[str, Any]:
+    """
+    Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy.
+
+    The three phases alternate in rounds (frames / rounds frames each), so that a busy stretch of the host itself
+    falls on all three alike.
+    """
     import numba
 
     threads = numba.get_num_threads()
-    numba.set_num_threads(1)
-    one = frame_times(reg, depth_frames, frames)
-    numba.set_num_threads(threads)
-    every = frame_times(reg, depth_frames, frames)
-    with busy_core():
-        loaded = frame_times(reg, depth_frames, frames)
+    per = max(2, frames // rounds)
+    one: list[float] = []
+    every: list[float] = []
+    loaded: list[float] = []
+    with BusyCore() as load:
+        for _ in range(rounds):
+            numba.set_num_threads(1)
+            one += frame_times(reg, depth_frames, per)
+            numba.set_num_threads(threads)
+            every += frame_times(reg, depth_frames, per)
+            load.busy(True)
+            loaded += frame_times(reg, depth_frames, per)
+            load.busy(False)
     return {
         'quiet1_ms': 1000 * statistics.median(one),
         'quiet_ms': 1000 * statistics.median(every),

@@ -20,8 +20,12 @@ running. With no input for a few seconds it warns, naming each topic it waits on
 from __future__ import annotations
 
 import collections
+import contextlib
+import io
+import os
 import statistics
 import sys
+import tempfile
 import threading
 import time
 from typing import TYPE_CHECKING, Any
@@ -44,7 +48,7 @@ from tmrp_ros.params import PARAMETERS, ParameterError, Settings, validate
 from tmrp_ros.threads import configure_threading
 
 if TYPE_CHECKING:
-    from collections.abc import Callable
+    from collections.abc import Callable, Iterator
 
     from rclpy.parameter import Parameter
 
@@ -190,6 +194,7 @@ class RegisterNode(Node):
             for name in self._settings.channels
         ]
         self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
+        self._last_out = time.monotonic()  # the wait for input starts now, not before the kernels were ready
         self._wait_timer = self.create_timer(WAIT_WARN_S, self._check_waiting)
         self._diag_last = (time.monotonic(), 0)
         self.get_logger().info(
@@ -624,10 +629,12 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
     and exits with status 2, without a traceback.
     """
     try:
-        rclpy.init(args=args)
-    except Exception as err:
-        print(f'{name}: cannot start: {_one_line(err)}', file=sys.stderr)
+        with _stderr_held() as held:
+            rclpy.init(args=args)
+    except Exception as err:  # rcl's own log line about the arguments is dropped: ours says it in one line
+        print(f'{name}: cannot start: {_one_line(err).split(". Error:")[0]}', file=sys.stderr)
         raise SystemExit(2) from None
+    sys.stderr.write(held.getvalue())
     node: Node | None = None
     try:
         try:
@@ -644,6 +651,23 @@ def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = N
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+@contextlib.contextmanager
+def _stderr_held() -> Iterator[io.StringIO]:
+    """Collect what C code writes to file descriptor 2 while the block runs (the caller decides whether to show it)."""
+    held = io.StringIO()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.write(tmp.read().decode('utf-8', 'replace'))
 
 
 def _rclpy_parameter_errors() -> tuple[type[Exception], ...]:

@@ -7,7 +7,8 @@ Soak test: publisher -> tmrp_register_node -> subscriber for minutes, watching m
 the node, and a subscriber here, on a private localhost-only ROS domain. Every ``--interval`` seconds it prints a
 row: elapsed time, the node's resident memory (VmRSS of its process), frames delivered in the interval, latency
 (header stamp to the subscriber's callback) median and p95, and the node's own counters from /diagnostics (frames
-in, dropped). At the end: the time from starting the node to its first registered frame, the RSS drift from the
+in, dropped). At the end: the time from starting the node to its first registered frame (``--cold``: the node starts
+with an empty numba cache of its own), the RSS drift from the
 first row to the last, the latency trend (median of the last third of the rows against the first third), and a PNG
 of RSS and latency over time (``--png``, default soak.png). Bounded: it stops by itself after ``--minutes``.
 """
@@ -115,7 +116,7 @@ def draw_plot(rows: list[Row], path: Path) -> None:
     t = np.array([r['t_s'] for r in rows], np.float64)
     panels = (
         ('node RSS, MiB', [('rss_mib', (200, 80, 0))], 0),
-        ('latency, ms (median, p95)', [('lat_med', (0, 120, 0)), ('lat_p95', (0, 0, 200))], 1),
+        ('latency, ms (green: median, red: p95)', [('lat_med', (0, 120, 0)), ('lat_p95', (0, 0, 200))], 1),
     )
     panel_h = (height - 3 * margin) // 2
     t_max = max(float(t.max()) if t.size else 1.0, 1e-9)
@@ -179,6 +180,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--method', choices=METHODS, default='zbuffer')
     parser.add_argument('--png', type=Path, default=Path('soak.png'), help='the plot (default soak.png)')
     parser.add_argument('--startup-timeout', type=float, default=300.0)
+    parser.add_argument(
+        '--cold',
+        action='store_true',
+        help='the node gets an empty numba cache of its own (a first start after install without tmrp_ros_precompile)',
+    )
     args = parser.parse_args(argv)
     for name in ('minutes', 'interval', 'rate', 'startup_timeout'):
         if not getattr(args, name) > 0:
@@ -197,7 +203,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     with ros_process('tmrp_ros.synthetic_publisher', pub, env=env, log=logs / 'publisher.log'):
         t_spawn = time.monotonic()
-        with ros_process('tmrp_ros.node', node, env=env, log=logs / 'node.log') as proc:
+        node_env = env | ({'NUMBA_CACHE_DIR': str(logs / 'empty_numba_cache')} if args.cold else {})
+        with ros_process('tmrp_ros.node', node, env=node_env, log=logs / 'node.log') as proc:
             print(_HEADER, flush=True)
             try:
                 startup, rows = _soak(proc.pid, t_spawn, args.minutes, args.interval, args.startup_timeout)

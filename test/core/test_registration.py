@@ -255,3 +255,31 @@ def test_bad_options_are_refused() -> None:
         Registration(source, target.scaled(20000, 10000), t)
     with pytest.raises(InputError, match='exceeds the limit'):
         Registration(source, target, t, max_target_pixels=1000)
+
+
+def test_a_source_larger_than_the_limit_is_refused_before_its_ray_table() -> None:
+    """A camera_info may claim any size: 100000 x 100000 is refused at once, nothing of that size allocated."""
+    from tmrp_ros.core import CalibrationError
+
+    k = [[5e4, 0.0, 5e4], [0.0, 5e4, 5e4], [0.0, 0.0, 1.0]]
+    huge = CameraModel(width=100_000, height=100_000, K=k)
+    target = CameraModel(width=64, height=48, K=[[50.0, 0.0, 32.0], [0.0, 50.0, 24.0], [0.0, 0.0, 1.0]])
+    with pytest.raises(CalibrationError, match='max_source_pixels'):
+        Registration(huge, target, RigidTransform.identity())
+    assert 'ray_table' not in huge.__dict__  # never built
+    small = CameraModel(width=40, height=30, K=[[30.0, 0.0, 20.0], [0.0, 30.0, 15.0], [0.0, 0.0, 1.0]])
+    with pytest.raises(CalibrationError, match='1000'):
+        Registration(small, target, RigidTransform.identity(), max_source_pixels=1000)
+    Registration(small, target, RigidTransform.identity(), max_source_pixels=1200)
+
+
+def test_warm_up_reports_progress_and_refuses_unknown_methods() -> None:
+    from tmrp_ros.core import warm_up
+
+    lines: list[str] = []
+    seconds = warm_up(('splat',), progress=lines.append)
+    assert seconds >= 0.0
+    assert any('splat (uint16 depth)' in line and 'ready in' in line for line in lines)
+    assert any('splat (float32 depth)' in line for line in lines)
+    with pytest.raises(InputError, match='bilinear'):
+        warm_up(('bilinear',))

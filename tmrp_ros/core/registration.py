@@ -93,10 +93,15 @@ class RegistrationResult:
 
 
 def check_source_size(height: int, width: int, max_pixels: int) -> None:
-    """Refuse a source camera larger than max_pixels (its ray table and vertex planes are 40 bytes a pixel)."""
+    """
+    Refuse a source camera larger than max_pixels (its ray table and vertex planes are 40 bytes a pixel).
+
+    Raises:
+        CalibrationError: too many pixels (a camera_info that claims an absurd size).
+    """
     if height * width > max_pixels:
         msg = f'source camera of {width}x{height} = {width * height} pixels exceeds max_source_pixels ({max_pixels})'
-        raise InputError(msg)
+        raise CalibrationError(msg)
 
 
 def _fill_for(dtype: np.dtype[Any]) -> float:

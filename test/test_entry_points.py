@@ -113,3 +113,16 @@ def test_k4a_calibration_reads_the_modes_from_the_recording_and_refuses_a_contra
     params = (tmp_path / 'c' / 'tmrp_params.yaml').read_text()
     assert 'NFOV_UNBINNED -> 720P' in params
     assert f'depth_camera_info_url: {(tmp_path / "c" / "depth_camera_info.yaml").as_uri()}' in params
+
+
+def test_help_states_the_defaults_and_choices_the_issue_found_missing() -> None:
+    """The demo offers k4a; the Azure Kinect tool says where its modes come from; the YAML lists every method."""
+    from tmrp_ros.core import METHODS
+    from tmrp_ros.launching import config_path
+
+    assert 'k4a' in _call(SCRIPTS['tmrp_demo'], ['--help']).stdout
+    text = ' '.join(_call(SCRIPTS['tmrp_k4a_calibration'], ['--help']).stdout.split())
+    assert "default: the MKV's K4A_DEPTH_MODE tag, or NFOV_UNBINNED for a JSON file" in text
+    assert "default: the MKV's K4A_COLOR_MODE tag, or 720P for a JSON file" in text
+    config = config_path('tmrp_ros.yaml').read_text()
+    assert f'({" | ".join(METHODS)})' in config

@@ -102,3 +102,30 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
     assert set(live) == set(offline)
     for key, want in offline.items():
         np.testing.assert_array_equal(live[key], want)
+
+
+@pytest.mark.parametrize('sig', ['SIGINT', 'SIGTERM'])
+def test_play_stops_cleanly_on_ctrl_c_and_sigterm(ros_env: dict[str, str], tmp_path: Path, sig: str) -> None:
+    """Ctrl-C or SIGTERM while play publishes: one line, status 130, no RCLError traceback (it had one)."""
+    import signal
+    import time
+
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=6)
+    proc = subprocess.Popen(
+        [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--loop', '--rate', '0.5'],
+        env=ros_env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+    )
+    time.sleep(4.0)  # past discovery (at least 1 s): publishing
+    assert proc.poll() is None, out_text(proc)
+    proc.send_signal(getattr(signal, sig))
+    try:
+        proc.wait(timeout=15)
+    finally:
+        text = out_text(proc)
+    assert proc.returncode == 130, text
+    assert 'Traceback' not in text
+    assert 'RCLError' not in text
+    assert 'interrupted' in text

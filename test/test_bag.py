@@ -179,3 +179,19 @@ def test_an_empty_time_range_is_refused(tmp_path: Path) -> None:
     with pytest.raises(BagError, match='--end'):
         register_bag(src, tmp_path / 'out', values=VALUES, start_s=0.5, end_s=0.1)
     assert not (tmp_path / 'out').exists()
+
+
+def test_register_under_numbas_workqueue_layer_does_not_abort(tmp_path: Path) -> None:
+    """workqueue aborts the process when two threads launch kernels at once: register then uses one thread."""
+    import os
+    import subprocess
+    import sys
+
+    src = tmp_path / 'in'
+    write_synthetic_bag(src, frames=8)
+    env = os.environ | {'NUMBA_THREADING_LAYER': 'workqueue'}
+    cmd = [sys.executable, '-m', 'tmrp_ros.bag', 'register', str(src), str(tmp_path / 'out'), '--no-progress']
+    cmd += ['--params-file', str(config_path('synthetic.yaml')), '-p', "channels:=['ir']"]
+    out = subprocess.run(cmd, check=False, capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert 'frames in 8, out 8' in out.stdout

@@ -369,6 +369,10 @@ class _Registrar:
 
         import numba
 
+        from tmrp_ros.threads import concurrent_launches_safe
+
+        if not concurrent_launches_safe():  # numba's workqueue layer: one registration thread only
+            workers = 1
         self._local = threading.local()
         self._pool = concurrent.futures.ThreadPoolExecutor(
             max_workers=workers, thread_name_prefix='tmrp_bag_register', initializer=lambda: numba.set_num_threads(1)

@@ -45,7 +45,7 @@ from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
 from tmrp_ros.core.registration import check_source_size
 from tmrp_ros.memory import keep_large_allocations
 from tmrp_ros.params import PARAMETERS, ParameterError, Settings, validate
-from tmrp_ros.threads import configure_threading
+from tmrp_ros.threads import concurrent_launches_safe, configure_threading
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator
@@ -143,6 +143,7 @@ class RegisterNode(Node):
         self._ready: set[str] = set()
         self._compiling: dict[str, threading.Thread] = {}
         self._serving = str(v['method'])
+        self._background_ok = concurrent_launches_safe()  # two threads may launch kernels at once (not workqueue)
         seconds = warm_up((self._serving,), progress=self._log_info)
         self._ready.add(self._serving)
         self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
@@ -228,6 +229,8 @@ class RegisterNode(Node):
         with self._lock:
             if method in self._ready or method in self._compiling:
                 return
+            if not self._background_ok:  # workqueue layer: the worker compiles it on its next frame instead
+                return
 
             def run() -> None:
                 try:
@@ -250,6 +253,12 @@ class RegisterNode(Node):
         method = str(settings.values['method'])
         with self._lock:
             ready = method in self._ready
+        if not ready and not self._background_ok:
+            self.get_logger().info(f'method {method}: compiling its kernels on the worker (workqueue threading layer)')
+            warm_up((method,), progress=self._log_info)
+            with self._lock:
+                self._ready.add(method)
+            ready = True
         if ready:
             self._serving = method
             return settings

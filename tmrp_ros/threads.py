@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import os
 
-__all__ = ['configure_threading', 'threading_summary']
+__all__ = ['concurrent_launches_safe', 'configure_threading', 'threading_summary']
 
 #: The wait policy the executables give libgomp when the user set none.
 DEFAULT_WAIT_POLICY = 'PASSIVE'
@@ -57,3 +57,16 @@ def threading_summary() -> str:
     policy = os.environ.get('OMP_WAIT_POLICY', 'unset (libgomp spins)')
     layer = numba.threading_layer()  # type: ignore[attr-defined]
     return f'numba threading layer {layer}, {threads} threads, OMP_WAIT_POLICY {policy}'
+
+
+def concurrent_launches_safe() -> bool:
+    """
+    False when numba runs its workqueue layer, which aborts the process if two threads launch kernels at once.
+
+    The callers that would (the bag tool's two registration threads, the node's background compile) then do that
+    work on one thread. Starts the layer.
+    """
+    import numba
+
+    numba.get_num_threads()
+    return bool(numba.threading_layer() != 'workqueue')  # type: ignore[attr-defined]

@@ -220,3 +220,42 @@ def test_another_method_compiles_in_the_background_while_the_first_serves(
     assert served_while_compiling >= 3, log.read_text()[-3000:]
     np.testing.assert_array_equal(msgconv.image_to_array(outputs[during]), want['splat'])
     np.testing.assert_array_equal(msgconv.image_to_array(outputs[-1]), want['k4a'])
+
+
+def test_a_method_switch_under_numbas_workqueue_layer_does_not_abort(
+    ros_env: dict[str, str], ros_node: Any, tmp_path: Path
+) -> None:
+    """workqueue aborts on concurrent kernel launches: the node then compiles a new method on its worker."""
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
+    env = ros_env | {'NUMBA_THREADING_LAYER': 'workqueue'}
+    log = tmp_path / 'node.log'
+    node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'method:=splat']
+    stamps = [70_000_000_000]
+
+    def send() -> None:
+        stamps[0] += 50_000_000
+        msg = _depth_msg(stamps[0], depth)
+        for info in infos:
+            info.header.stamp = msg.header.stamp
+        pub_di.publish(infos[0])
+        pub_ri.publish(infos[1])
+        pub_depth.publish(msg)
+
+    with ros_process('tmrp_ros.node', node_args, env=env, log=log) as proc:
+        _wait_for_first_output(ros_node, send, outputs)
+        client = AsyncParameterClient(ros_node, 'tmrp_register_node')
+        assert client.wait_for_services(timeout_sec=10.0)
+        future = client.set_parameters([Parameter('method', value='zbuffer')])
+        assert spin_until(ros_node, future.done, 10.0)
+        n = len(outputs)
+        end = time.monotonic() + 60.0
+        while len(outputs) < n + 3 and time.monotonic() < end:
+            send()
+            spin_until(ros_node, lambda: False, 0.1)
+        assert proc.poll() is None, log.read_text()[-3000:]
+        assert len(outputs) >= n + 3, log.read_text()[-3000:]
+    assert 'layer workqueue' in log.read_text()
+    assert 'compiling its kernels on the worker' in log.read_text()

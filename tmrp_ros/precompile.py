@@ -4,9 +4,9 @@
 tmrp_ros_precompile: compile every registration kernel into numba's cache, so the first ``ros2 run`` starts warm.
 
 The set-up (``scripts/setup_venv.sh``) runs it once after installing; run it again after upgrading numba or
-tmrp_ros. With an empty cache it takes about 25 s for zbuffer, 65 s for tmrp and a few seconds for splat and k4a on
-a 2-core machine; with a full one, a second or two. numba keeps the cache beside the installed modules, or in the
-user's cache folder when those are read-only (an apt install); ``NUMBA_CACHE_DIR`` moves it.
+tmrp_ros. With an empty cache it takes about 27 s for zbuffer, 40 s for tmrp and 5-7 s each for splat and k4a (78 s
+in all) on a 2-core machine; with a full one, a second or two. numba keeps the cache beside the installed modules,
+or in the user's cache folder when those are read-only (an apt install); ``NUMBA_CACHE_DIR`` moves it.
 """
 
 from __future__ import annotations

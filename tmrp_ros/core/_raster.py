@@ -1728,11 +1728,13 @@ def raster_tmrp(
         st = s_state[tid]
         groups = s_groups[tid]
         _lane_reset(st, rows, cols, n_ch, track_best)
-        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _SUM_ALL, sgn, track_best, st, groups)
+        # the step as a plain int64, not a literal: one compiled lane pass instead of three (tmrp compiled in 65 s,
+        # now 41 s), the same speed (measured in one process: within 3 % either way at #1 and #2)
+        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups)
         if _mark(st, rows, cols, n_ch, sgn != 0.0, groups):
             if sgn != 0.0:
-                _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _REFERENCE, sgn, track_best, st, groups)
-            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, _KEEP, sgn, track_best, st, groups)
+                _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups)
+            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups)
         _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
 
 

@@ -9,8 +9,9 @@ import numba
 import numpy as np
 import pytest
 
-from tmrp_ros.core import CameraModel, Registration, RigidTransform, _raster
+from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
+from tmrp_ros.core.kernels import zbuffer
 from tmrp_ros.core.tmrp import band_rows_for
 
 
@@ -24,7 +25,7 @@ def _zbuffer(
     band_rows, threads = band_rows_for(height)
     band_izbuf = np.full((threads, band_rows, width), np.nan, np.float32)  # the kernel must clear it
     out = np.empty((height, width), np.float32)
-    _raster.raster_zbuffer(
+    zbuffer.raster_zbuffer(
         u,
         v,
         z,

@@ -17,7 +17,7 @@ import numba
 import numpy as np
 import pytest
 
-from tmrp_ros.core import _raster
+from tmrp_ros.core.kernels import _edges, tmrp_setup
 from tmrp_ros.core.tmrp import TmrpScratch
 
 
@@ -63,9 +63,9 @@ def _reference(
     best = np.full((height, width), -1, np.int32)
     for (y, x), contribs in lists.items():
         kept = contribs
-        if mode != _raster.FILTER_NONE:
+        if mode != _edges.FILTER_NONE:
             keys = [c[3][0] for c in contribs]
-            ref = contribs[int(np.argmin(keys) if mode == _raster.FILTER_MIN else np.argmax(keys))]
+            ref = contribs[int(np.argmin(keys) if mode == _edges.FILTER_MIN else np.argmax(keys))]
             kept = [c for c in contribs if abs(c[1] - ref[1]) <= 1 and abs(c[2] - ref[2]) <= 1]
         out[:, y, x] = kept[0][3] if len(kept) == 1 else sum(c[0] * c[3] for c in kept) / sum(c[0] for c in kept)
         heaviest = max(range(len(kept)), key=lambda n: (kept[n][0], -n))
@@ -95,14 +95,14 @@ def _folded_mesh(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return u, v, vals
 
 
-@pytest.mark.parametrize('mode', [_raster.FILTER_NONE, _raster.FILTER_MIN, _raster.FILTER_MAX])
+@pytest.mark.parametrize('mode', [_edges.FILTER_NONE, _edges.FILTER_MIN, _edges.FILTER_MAX])
 @pytest.mark.parametrize('seed', [1, 2])
 def test_kernel_equals_contribution_lists(mode: int, seed: int) -> None:
     """Every pixel, every channel and the heaviest contribution's vertex equal the reference's (to rounding)."""
     u, v, vals = _folded_mesh(seed)
     height, width = 90, 700  # more than one tile (TMRP_TILE_COLS) wide and band (TMRP_ROWS) tall
-    assert width > _raster.TMRP_TILE_COLS
-    assert height > _raster.TMRP_ROWS
+    assert width > tmrp_setup.TMRP_TILE_COLS
+    assert height > tmrp_setup.TMRP_ROWS
     want, want_best = _reference(u, v, vals, height, width, mode)
     threads = numba.get_num_threads()
     out = np.empty((2, height, width))
@@ -113,9 +113,9 @@ def test_kernel_equals_contribution_lists(mode: int, seed: int) -> None:
     np.testing.assert_array_equal(best, want_best)
     # the fold makes the filter matter on many pixels (those the kernel re-does exactly), so its shortcut is tested
     assert np.isfinite(want[0]).sum() > 20_000
-    if mode != _raster.FILTER_NONE:
+    if mode != _edges.FILTER_NONE:
         unfiltered = np.empty((2, height, width))
-        TmrpScratch(2, threads).run(u, v, vals, _raster.FILTER_NONE, unfiltered, best)
+        TmrpScratch(2, threads).run(u, v, vals, _edges.FILTER_NONE, unfiltered, best)
         assert (np.abs(unfiltered[0] - out[0]) > 1e-6).sum() > 1000
     # without tracking the heaviest vertex, and with depth straight into uint16 mm: the same values
     plain = np.empty((2, height, width))

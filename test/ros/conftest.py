@@ -58,8 +58,8 @@ def ros_node(ros_env: dict[str, str]) -> Iterator[Any]:
         rclpy.try_shutdown(context=ctx)
 
 
-#: Seconds a node may take to start: with an empty numba cache (a fresh clone whose core tests have not run) it
-#: compiles every kernel first, about 2.5 minutes on our machines.
+#: Seconds a node may take to start: with an empty numba cache it compiles its configured method first (zbuffer about
+#: 30 s on our machines, tmrp about 70 s); generous, for a busy CI machine.
 STARTUP_S = 300.0
 
 

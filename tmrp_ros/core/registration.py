@@ -23,9 +23,9 @@ from typing import TYPE_CHECKING, Any, Literal
 import numba
 import numpy as np
 
-from tmrp_ros.core import _raster
 from tmrp_ros.core.camera import CameraModel
 from tmrp_ros.core.errors import CalibrationError, InputError
+from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer
 from tmrp_ros.core.tmrp import (
     DEFAULT_MAX_TARGET_PIXELS,
     TmrpScratch,
@@ -294,7 +294,7 @@ class Registration:
         ht, wt = self.target.height, self.target.width
         scale = 0.001 if depth_arr.dtype == np.uint16 else 1.0
         intr, model, coeffs, max_r2 = self._lens
-        n_valid = _raster.compute_vertices(
+        n_valid = vertices.compute_vertices(
             depth_arr,
             scale,
             self._rays,
@@ -321,7 +321,7 @@ class Registration:
         chan_out = self._channel_planes(len(names))
         if self.method == 'zbuffer':
             nearest = np.array([self.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-            _raster.raster_zbuffer(
+            zbuffer.raster_zbuffer(
                 self._u,
                 self._v,
                 self._z,
@@ -336,7 +336,7 @@ class Registration:
                 out_depth,
             )
         else:
-            _raster.raster_splat(
+            splat.raster_splat(
                 self._u,
                 self._v,
                 self._z,
@@ -375,7 +375,7 @@ class Registration:
 
     def _register_k4a(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
         """The Azure Kinect SDK's CPU depth -> colour algorithm; channels as its 8/16-bit custom images."""
-        from tmrp_ros.core import _k4a_kernels
+        from tmrp_ros.core.kernels import k4a as k4a_kernels
 
         if depth.dtype == np.float32:
             mm = np.where(np.isfinite(depth) & (depth > 0), np.floor(depth * 1000.0 + 0.5), 0.0)
@@ -387,7 +387,7 @@ class Registration:
             if chans[name].dtype not in (np.dtype(np.uint8), np.dtype(np.uint16)):
                 msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
                 raise InputError(msg)
-        _k4a_kernels.k4a_vertices(
+        k4a_kernels.k4a_vertices(
             depth_mm,
             self._k4a_xy,
             self._k4a_rot,
@@ -402,7 +402,7 @@ class Registration:
         modes = np.array([0 if self.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
         planes = self._channel_planes(len(names))
         out = np.empty((self.target.height, self.target.width), np.uint16)
-        _k4a_kernels.k4a_raster(
+        k4a_kernels.k4a_raster(
             self._k4a_u,
             self._k4a_v,
             self._k4a_z,
@@ -465,7 +465,7 @@ class Registration:
                 out_chans[name] = _finish_channel(self._tmrp_out[linear.index(name) + 1], chan.dtype)
             else:
                 out = np.empty((ht, wt), chan.dtype)
-                _raster.gather_vertex_channel(self._ids, chan, _fill_for(chan.dtype), out)
+                _edges.gather_vertex_channel(self._ids, chan, _fill_for(chan.dtype), out)
                 out_chans[name] = out
 
 
@@ -473,10 +473,10 @@ def _finish_channel(plane: NDArray[np.floating[Any]], dtype: np.dtype[Any]) -> N
     """A float channel plane (NaN = empty) in the channel's own dtype: integers rounded half up, 0 where empty."""
     out = np.empty(plane.shape, dtype)
     if np.issubdtype(dtype, np.floating):
-        _raster.finish_plane(plane, 1.0, False, 0.0, 0.0, math.nan, out)
+        _edges.finish_plane(plane, 1.0, False, 0.0, 0.0, math.nan, out)
     else:
         info = np.iinfo(dtype)
-        _raster.finish_plane(plane, 1.0, True, float(info.min), float(info.max), 0.0, out)
+        _edges.finish_plane(plane, 1.0, True, float(info.min), float(info.max), 0.0, out)
     return out
 
 

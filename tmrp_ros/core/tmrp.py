@@ -27,8 +27,9 @@ from typing import TYPE_CHECKING, Any, Literal
 import numba
 import numpy as np
 
-from tmrp_ros.core import _raster
 from tmrp_ros.core.errors import InputError
+from tmrp_ros.core.kernels import _edges, tmrp_setup
+from tmrp_ros.core.kernels import tmrp as lanes
 
 if TYPE_CHECKING:
     from numpy.typing import ArrayLike, NDArray
@@ -37,9 +38,9 @@ __all__ = ['FILTERS', 'Filter', 'tmrp']
 
 Filter = Literal['none', 'min', 'max']
 FILTERS: dict[str, int] = {
-    'none': _raster.FILTER_NONE,
-    'min': _raster.FILTER_MIN,
-    'max': _raster.FILTER_MAX,
+    'none': _edges.FILTER_NONE,
+    'min': _edges.FILTER_MIN,
+    'max': _edges.FILTER_MAX,
 }
 
 #: Default cap on the target size (pixels), shared with :class:`~tmrp_ros.core.registration.Registration`.
@@ -65,16 +66,16 @@ def band_rows_for(height: int) -> tuple[int, int]:
 
 
 class TmrpScratch:
-    """Per-thread tile scratch of the TMRP kernel (see :data:`._raster.TMRP_ROWS`), allocated once per channel count."""
+    """Per-thread tile scratch of the TMRP kernel (see :data:`.kernels.tmrp_setup.TMRP_ROWS`), allocated once per channel count."""
 
     def __init__(self, n_channels: int, threads: int) -> None:
         """Allocate the lane-pass state and the map of marked pixels of each thread."""
-        t, r, w, c = threads, _raster.TMRP_ROWS, _raster.TMRP_TILE_COLS, n_channels
+        t, r, w, c = threads, tmrp_setup.TMRP_ROWS, tmrp_setup.TMRP_TILE_COLS, n_channels
         self.key = (n_channels, threads)
         self.threads = threads
         self.arrays = (
-            np.empty((t, (_raster.LANE_FIELDS + 2 * c) * _raster.LANE_PLANE)),  # lane-pass state
-            np.empty((t, r // _raster.MARK_ROWS, w // _raster.MARK_COLS), np.bool_),  # groups of marked pixels
+            np.empty((t, (tmrp_setup.LANE_FIELDS + 2 * c) * tmrp_setup.LANE_PLANE)),  # lane-pass state
+            np.empty((t, r // tmrp_setup.MARK_ROWS, w // tmrp_setup.MARK_COLS), np.bool_),  # groups of marked pixels
         )
 
     def run(
@@ -91,11 +92,11 @@ class TmrpScratch:
         """
         Run the kernel into out (C, H, W) and best_vertex (H, W), or (0, 0) not to track it.
 
-        With plane0 (H, W), channel 0 goes there instead, converted as :func:`._raster.finish_plane` does with
+        With plane0 (H, W), channel 0 goes there instead, converted as :func:`.kernels._edges.finish_plane` does with
         conv = (scale, round to integers, lo, hi, fill).
         """
         target = np.empty((0, 0)) if plane0 is None else plane0
-        _raster.raster_tmrp(u, v, vals, mode, *self.arrays, out, best_vertex, target, np.array(conv, np.float64))
+        lanes.raster_tmrp(u, v, vals, mode, *self.arrays, out, best_vertex, target, np.array(conv, np.float64))
 
 
 def check_target_size(height: int, width: int, max_pixels: int) -> None:

@@ -1,0 +1,14 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+numba kernels, a module per method.
+
+:mod:`.vertices` (the vertex pass all methods but k4a share), :mod:`.zbuffer`, :mod:`.splat`, :mod:`.tmrp_setup`
+and :mod:`.tmrp` (TMRP), :mod:`.k4a` (the Azure Kinect SDK's algorithm), and :mod:`._edges`, what the rasterizers
+share (mesh, edge functions, row bounds, bands, finishing).
+
+Kernels take contiguous arrays and scalars, allocate nothing of image size, and raise nothing; the backends in
+:mod:`tmrp_ros.core.registration` and :mod:`tmrp_ros.core.tmrp` validate and allocate. Conventions (see
+:mod:`tmrp_ros.core.camera`): pixel centres at integer coordinates, (H, W) row-major. The kernels import nothing of
+the package but :mod:`tmrp_ros.core._lens` (the lens models) and each other.
+"""

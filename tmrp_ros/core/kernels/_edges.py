@@ -1,0 +1,259 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+What the rasterizers share: the mesh, edge functions, row bounds of source blocks, bands, finished planes.
+
+**Mesh.** The 2x2 cell whose top-left source pixel is (i, j) has corners 0 = TL (i, j), 1 = TR (i+1, j),
+2 = BL (i, j+1), 3 = BR (i+1, j+1). Every triangle of a cell is "the cell minus one corner" and keeps its three
+corners in index order.
+
+**Edge functions.** Each edge is evaluated from its lexicographically smaller end point, so the two triangles
+sharing an edge get exactly opposite values: a pixel on a shared edge is never lost to rounding (no cracks). Both
+windings are accepted (the sign of the area is normalised per triangle, never guessed from one triangle).
+Degenerate (zero-area) triangles are skipped. Inside tests are closed (edges and vertices count as inside): the
+z-buffer resolves double coverage with a strict test, first writer wins, and the TMRP blend wants it (paper).
+
+**Parallelism.** The target rows are cut into bands (TMRP: tiles of a band's rows and TMRP_TILE_COLS columns); each
+thread owns whole bands and draws every triangle that reaches into its band, so writes never race and the result
+does not depend on the thread count. Within a band, triangles are drawn in raster order of the source cells, which
+is also the TMRP reference's insertion order. A band's scratch (the z-buffer's 1/Z, TMRP's lane-pass state) is per
+thread, indexed by numba's thread id, so callers size it for numba's current thread count
+(:class:`~tmrp_ros.core.registration.Registration` re-sizes it when that changes).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+FILTER_NONE = 0
+
+
+FILTER_NONE = 0
+FILTER_MIN = 1
+
+
+FILTER_MIN = 1
+FILTER_MAX = 2
+
+
+#: Source cells per block of a source row whose target row range is checked against a band at once. Lens
+#: distortion bends a source row across ~100 target rows, so whole-row ranges would send every cell to several bands.
+BLOCK = 16
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def _block_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
+    """
+    Target row range of each block of BLOCK cells (span = 2) or pixels (span = 1) of each source row.
+
+    Returns lo, hi of shape (Hs - span + 1, n_blocks): min and max of the valid v over the block's vertices
+    (inf / -inf when none is valid).
+    """
+    hs, ws = v.shape
+    n_rows = hs - span + 1
+    n_cells = ws - span + 1
+    n_blocks = (n_cells + BLOCK - 1) // BLOCK
+    lo = np.full((max(n_rows, 0), n_blocks), np.inf)
+    hi = np.full((max(n_rows, 0), n_blocks), -np.inf)
+    for j in prange(max(n_rows, 0)):
+        for blk in range(n_blocks):
+            a = np.inf
+            b = -np.inf
+            i_end = min(ws, (blk + 1) * BLOCK + span - 1)
+            for s in range(span):
+                for i in range(blk * BLOCK, i_end):
+                    y = v[j + s, i]
+                    a = min(a, y)
+                    b = max(b, y)
+            lo[j, blk] = a
+            hi[j, blk] = b
+    return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _band_of(b: int, n_bands: int, n_threads: int) -> int:
+    """Interleave bands over threads so that a static schedule still spreads dense image regions."""
+    per = n_bands // n_threads
+    if per * n_threads != n_bands:
+        return b
+    return (b % per) * n_threads + b // per
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, float, float, float, float]:
+    """Edge a->b as (origin x, origin y, dx, dy, sign) evaluated from its lexicographically smaller end."""
+    if ax < bx or (ax == bx and ay < by):
+        return ax, ay, bx - ax, by - ay, 1.0
+    return bx, by, ax - bx, ay - by, -1.0
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _bbox(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float, xa: int, xb: int, y0: int, y1: int
+) -> tuple[int, int, int, int]:
+    """Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the columns xa..xb and the rows y0..y1."""
+    fx0 = max(math.ceil(min(ax, bx, cx)), float(xa))
+    fx1 = min(math.floor(max(ax, bx, cx)), float(xb))
+    fy0 = max(math.ceil(min(ay, by, cy)), float(y0))
+    fy1 = min(math.floor(max(ay, by, cy)), float(y1))
+    if fx0 > fx1 or fy0 > fy1:
+        return 0, -1, 0, -1
+    return int(fx0), int(fx1), int(fy0), int(fy1)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _edge_bound(s: float, dy: float) -> int:
+    """Which end of a row interval an edge bounds: 1 the right end, -1 the left end, 0 none (horizontal)."""
+    if dy == 0.0:
+        return 0
+    return 1 if s * dy > 0.0 else -1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
+    """Narrow [lo, hi] by one edge crossing xc (closed: ceil for a left end, floor for a right end)."""
+    if kind > 0:
+        return lo, min(hi, math.floor(xc))
+    if kind < 0:
+        return max(lo, math.ceil(xc)), hi
+    return lo, hi
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _orient(s0: float, s1: float, s2: float, area: float) -> tuple[bool, float, float, float, float]:
+    """(ok, s0, s1, s2, area): edge signs and area normalised to a positive area; ok False when degenerate."""
+    ok = area != 0.0 and math.isfinite(area)
+    if area < 0.0:
+        s0, s1, s2, area = -s0, -s1, -s2, -area
+    return ok, s0, s1, s2, area
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _oriented_edges(
+    ax: float, ay: float, bx: float, by: float, cx: float, cy: float
+) -> tuple[
+    bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+    float,
+]:  # fmt: skip
+    """
+    Canonical edges b->c, c->a, a->b of a triangle (see _edge_setup), signs normalised to a positive area.
+
+    Returns (ok, o0x, o0y, d0x, d0y, s0, o1x, ..., s2, area); ok is False for a degenerate triangle.
+    """
+    o0x, o0y, d0x, d0y, s0 = _edge_setup(bx, by, cx, cy)
+    o1x, o1y, d1x, d1y, s1 = _edge_setup(cx, cy, ax, ay)
+    o2x, o2y, d2x, d2y, s2 = _edge_setup(ax, ay, bx, by)
+    ok, s0, s1, s2, area = _orient(s0, s1, s2, s2 * (d2x * (cy - o2y) - d2y * (cx - o2x)))
+    return ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, area
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _pads(kind: int) -> tuple[float, float]:
+    """(left, right) pads of an edge crossing (see _store_edge): 0 where it bounds that end, else -inf / inf."""
+    if kind == 0:
+        return -np.inf, np.inf
+    return (0.0, np.inf) if kind < 0 else (-np.inf, 0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _store_edge(t: np.ndarray, slot: int, at: int, kind: int, ox: float, oy: float, dx: float, dy: float) -> None:
+    """Edge ``kind`` (see _edge_bound) as a branch-free row bound; a horizontal edge bounds nothing."""
+    if kind == 0:
+        t[slot, at] = 0.0
+        t[slot, at + 1] = 0.0
+        t[slot, at + 2] = 0.0
+    else:
+        t[slot, at] = ox
+        t[slot, at + 1] = oy
+        t[slot, at + 2] = dx / dy
+    t[slot, at + 3], t[slot, at + 4] = _pads(kind)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _bound(
+    ox: float, oy: float, m: float, lpad: float, rpad: float, fy: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """Narrow [lo, hi] by one edge's crossing with row fy (canonical, as _narrow; branch-free by the pads)."""
+    xc = ox + m * (fy - oy)
+    return max(lo, xc + lpad), min(hi, xc + rpad)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
+    """
+    A band's 1/Z rows to output depth rows y0..y1: uint16 mm (0 and > 65535 mm invalid) or float metres (NaN).
+
+    izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
+    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. The rows are left cleared (0)
+    for the next band: the kernels clear each thread's buffer once and then only here.
+    """
+    width = izbuf.shape[1]
+    n_ch = chan_out.shape[0]
+    thousand = np.float32(1000.0)
+    half = np.float32(0.5)
+    one = np.float32(1.0)
+    top = np.float32(65536.0)
+    for y in range(y0, y1 + 1):
+        uy = np.uint64(y)
+        ur = np.uint64(y - y0)
+        if out_mm:
+            for x in range(width):
+                ux = np.uint64(x)
+                mm = thousand / izbuf[ur, ux] + half
+                out[uy, ux] = np.uint16(np.int32(mm if (mm >= one) & (mm < top) else np.float32(0.0)))
+        else:
+            for x in range(width):
+                ux = np.uint64(x)
+                iz = izbuf[ur, ux]
+                out[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
+        if n_ch > 0:
+            for x in range(width):
+                ux = np.uint64(x)
+                if izbuf[ur, ux] <= 0.0:
+                    for c in range(n_ch):
+                        chan_out[c, uy, ux] = math.nan
+        for x in range(width):  # cleared for the thread's next band while the row is in cache
+            izbuf[ur, np.uint64(x)] = 0.0
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def gather_vertex_channel(vertex_id: np.ndarray, chan: np.ndarray, fill: float, out: np.ndarray) -> None:
+    """out[y, x] = chan.flat[vertex_id[y, x]], or fill where vertex_id < 0."""
+    height, width = vertex_id.shape
+    ws = chan.shape[1]
+    for y in prange(height):
+        for x in range(width):
+            t = vertex_id[y, x]
+            if t < 0:
+                out[y, x] = fill
+            else:
+                j = t // ws
+                out[y, x] = chan[j, t - j * ws]
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _convert(val: float, scale: float, round_int: bool, lo: float, hi: float, fill: float) -> float:
+    """Scale val; NaN -> fill; when round_int rounded half up, and outside [lo, hi] -> fill."""
+    scaled = val * scale
+    if round_int:
+        r = math.floor(scaled + 0.5)
+        return r if (r >= lo) & (r <= hi) else fill
+    return fill if math.isnan(scaled) else scaled
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def finish_plane(
+    src: np.ndarray, scale: float, round_int: bool, lo: float, hi: float, fill: float, out: np.ndarray
+) -> None:
+    """
+    Out = src * scale, NaN -> fill; for integer outputs rounded half up and values outside [lo, hi] -> fill.
+
+    src (H, W) float64 (a plane of the TMRP output), out (H, W) of any numeric dtype.
+    """
+    height, width = src.shape
+    for y in prange(height):
+        for x in range(width):
+            out[y, x] = _convert(src[y, x], scale, round_int, lo, hi, fill)

@@ -1,0 +1,665 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+TMRP's lane pass over tiles of the target: the paper's eq. 7 with the reference's semantics.
+
+Every contribution is summed in vector lanes, the pixels the min/max filter can change are re-done exactly, and the
+tiles are written out (the method and its semantics: :mod:`tmrp_ros.core.tmrp`).
+
+Layout of tiles, lane-pass state and scratch: :mod:`.tmrp_setup`; mesh, edge and band conventions: :mod:`._edges`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from tmrp_ros.core.kernels._edges import BLOCK, FILTER_MAX, FILTER_MIN, _block_ranges, _convert
+from tmrp_ros.core.kernels.tmrp_setup import (
+    _F_BV,
+    _F_BW,
+    _F_CELL,
+    _F_MARK,
+    _F_N,
+    _F_RI,
+    _F_RJ,
+    _F_RV,
+    _KEEP,
+    _RB,
+    _REFERENCE,
+    _STRIDE,
+    _SUM_ALL,
+    _TSLOT,
+    LANE_FIELDS,
+    LANE_PLANE,
+    MARK_COLS,
+    MARK_ROWS,
+    TMRP_ROWS,
+    TMRP_TILE_COLS,
+    VCODE_MASK,
+    VCODE_SHIFT,
+    _tmrp_quad,
+    _tmrp_rows,
+    _tmrp_setup,
+)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane(
+    fk: float, fx: float, lo: float, hi: float, ca: float, ba: float, cb: float, bb: float, cc: float, bc: float
+) -> tuple[bool, float, float, float, float]:
+    """One lane of one triangle: (inside, la, lb, lc, w = max lambda) at column fx (lane fk of the row)."""
+    la = ca + ba * fx
+    lb = cb + bb * fx
+    lc = cc + bc * fx
+    return (fk >= lo) & (fk <= hi), la, lb, lc, max(la, lb, lc)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_sum(ins: bool, w: float, val: float, sw: float, sv: float, n: float) -> tuple[float, float, float]:
+    """Add one lane's contribution (when inside) to Σw, Σw·val and the count."""
+    return sw + (w if ins else 0.0), sv + (w * val if ins else 0.0), n + (1.0 if ins else 0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_best(
+    ins: bool, la: float, lb: float, lc: float, fa: float, fb: float, fc: float, bw: float, bv: float
+) -> tuple[float, float]:
+    """Keep the heaviest contribution (first of equals) and its dominant vertex (ties to the higher corner)."""
+    w = la
+    d = fa
+    w, d = (lb, fb) if lb >= w else (w, d)
+    w, d = (lc, fc) if lc >= w else (w, d)
+    heavier = ins & (w > bw)
+    return (w if heavier else bw), (d if heavier else bv)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_ref(
+    ins: bool, la: float, lb: float, lc: float, key: float, k: tuple[float, ...], rv: float, ri: float, rj: float
+) -> tuple[float, float, float]:
+    """Keep the first min of key (V times the filter's sign) and its dominant vertex's column and row."""
+    better = ins & (key < rv)
+    di = _lane_dom(la, lb, lc, k[3], k[4], k[5])
+    dj = _lane_dom(la, lb, lc, k[0], k[1], k[2])
+    return (key if better else rv), (di if better else ri), (dj if better else rj)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_keep(
+    ins: bool, w: float, val: float, sw: float, sv: float, sg: float, n: float
+) -> tuple[float, float, float, float]:
+    """Add a kept contribution to Σw, Σw·val, the first kept value and the count."""
+    return (
+        sw + (w if ins else 0.0),
+        sv + (w * val if ins else 0.0),
+        val if ins & (n == 0.0) else sg,
+        n + (1.0 if ins else 0.0),
+    )
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_dom(la: float, lb: float, lc: float, fa: float, fb: float, fc: float) -> float:
+    """The dominant corner's fa, fb or fc: argmax lambda, ties to the later corner."""
+    w = la
+    d = fa
+    w, d = (lb, fb) if lb >= w else (w, d)
+    return fc if lc >= w else d
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_kept(
+    ins: bool, marked: bool, filtered: bool, la: float, lb: float, lc: float, ri: float, rj: float, t: tuple[float, ...]
+) -> bool:
+    """Whether a marked pixel keeps a contribution: inside, and its dominant vertex in the reference's window."""
+    di = _lane_dom(la, lb, lc, t[3], t[4], t[5])
+    dj = _lane_dom(la, lb, lc, t[0], t[1], t[2])
+    return ins & marked & ((not filtered) | ((abs(di - ri) <= 1.0) & (abs(dj - rj) <= 1.0)))
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _tmrp_lanes(
+    t: np.ndarray,
+    x0: int,
+    x1: int,
+    ya: int,
+    yb: int,
+    y0: int,
+    xt0: int,
+    cell: float,
+    step: int,
+    sgn: float,
+    track_best: bool,
+    st: np.ndarray,
+    rb: np.ndarray,
+) -> None:
+    """
+    One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
+
+    The cell's union is x0..x1, ya..yb. st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
+    Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (closed edges,
+    crack-free), and at x the barycentrics are la = ca(y) + ba * x, .... Steps (see TMRP_ROWS): _SUM_ALL every
+    contribution; _REFERENCE the first min (sgn = 1) or max (sgn = -1) of V of each marked pixel; _KEEP the
+    contributions of marked pixels in their reference's window (all without a filter, sgn = 0), with the
+    single-contribution value.
+    """
+    n_ch = (t.shape[1] - _TSLOT) // 3
+    fx0 = float(x0)
+    n_lanes = ((x1 - x0) // 4 + 1) * 4
+    ba0, bb0, bc0 = t[0, 28], t[0, 29], t[0, 30]
+    ba1, bb1, bc1 = t[1, 28], t[1, 29], t[1, 30]
+    ba2, bb2, bc2 = t[2, 28], t[2, 29], t[2, 30]
+    ba3, bb3, bc3 = t[3, 28], t[3, 29], t[3, 30]
+    # corner rows and columns of each slot (for the reference's window)
+    k0 = (t[0, 34], t[0, 35], t[0, 36], t[0, 37], t[0, 38], t[0, 39])
+    k1 = (t[1, 34], t[1, 35], t[1, 36], t[1, 37], t[1, 38], t[1, 39])
+    k2 = (t[2, 34], t[2, 35], t[2, 36], t[2, 37], t[2, 38], t[2, 39])
+    k3 = (t[3, 34], t[3, 35], t[3, 36], t[3, 37], t[3, 38], t[3, 39])
+    filtered = sgn != 0.0
+    # Each lane loop below loads its row's bounds and offsets from rb into locals itself: a helper taking rb
+    # inlined per row costs a reference-count pair per row (measured), and loads inside the lane loop would be
+    # re-done per lane (the compiler cannot prove rb and st apart).
+    f_n = np.uint64(_F_N * LANE_PLANE)
+    f_mark = np.uint64(_F_MARK * LANE_PLANE)
+    f_ri = np.uint64(_F_RI * LANE_PLANE)
+    f_rj = np.uint64(_F_RJ * LANE_PLANE)
+    if step == _REFERENCE:
+        va0, vb0, vc0 = t[0, _TSLOT] * sgn, t[0, _TSLOT + 1] * sgn, t[0, _TSLOT + 2] * sgn
+        va1, vb1, vc1 = t[1, _TSLOT] * sgn, t[1, _TSLOT + 1] * sgn, t[1, _TSLOT + 2] * sgn
+        va2, vb2, vc2 = t[2, _TSLOT] * sgn, t[2, _TSLOT + 1] * sgn, t[2, _TSLOT + 2] * sgn
+        va3, vb3, vc3 = t[3, _TSLOT] * sgn, t[3, _TSLOT + 1] * sgn, t[3, _TSLOT + 2] * sgn
+        f_rv = np.uint64(_F_RV * LANE_PLANE)
+        for r in range(yb - ya + 1):
+            g = r * 4 * _RB
+            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+            for k in range(n_lanes):
+                fk = float(k)
+                fx = fx0 + fk
+                p = base + np.uint64(k)
+                marked = st[f_mark + p] > 0.0
+                rv = st[f_rv + p]
+                ri = st[f_ri + p]
+                rj = st[f_rj + p]
+                # V * sgn (exact): the first min of it is the first min (max) of V
+                i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                rv, ri, rj = _lane_ref(i0 & marked, la, lb, lc, la * va0 + lb * vb0 + lc * vc0, k0, rv, ri, rj)
+                i1, la, lb, lc, _ = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                rv, ri, rj = _lane_ref(i1 & marked, la, lb, lc, la * va1 + lb * vb1 + lc * vc1, k1, rv, ri, rj)
+                i2, la, lb, lc, _ = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                rv, ri, rj = _lane_ref(i2 & marked, la, lb, lc, la * va2 + lb * vb2 + lc * vc2, k2, rv, ri, rj)
+                i3, la, lb, lc, _ = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                rv, ri, rj = _lane_ref(i3 & marked, la, lb, lc, la * va3 + lb * vb3 + lc * vc3, k3, rv, ri, rj)
+                st[f_rv + p] = rv
+                st[f_ri + p] = ri
+                st[f_rj + p] = rj
+        return
+    # channel 0 last: it keeps the count, which the other channels' single values read first
+    for cc in range(n_ch):
+        c = (cc + 1) % n_ch
+        q = _TSLOT + 3 * c
+        va0, vb0, vc0 = t[0, q], t[0, q + 1], t[0, q + 2]
+        va1, vb1, vc1 = t[1, q], t[1, q + 1], t[1, q + 2]
+        va2, vb2, vc2 = t[2, q], t[2, q + 1], t[2, q + 2]
+        va3, vb3, vc3 = t[3, q], t[3, q + 1], t[3, q + 2]
+        sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
+        sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE)
+        for r in range(yb - ya + 1):
+            g = r * 4 * _RB
+            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+            if step == _SUM_ALL and c == 0:
+                # V also keeps Σw, the count and the cells
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    sw = st[p]
+                    n = st[f_n + p]
+                    sv = st[sv_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    sw, sv, n = _lane_sum(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, n)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    sw, sv, n = _lane_sum(i1, w, la * va1 + lb * vb1 + lc * vc1, sw, sv, n)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    sw, sv, n = _lane_sum(i2, w, la * va2 + lb * vb2 + lc * vc2, sw, sv, n)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    sw, sv, n = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, n)
+                    fc = st[np.uint64(_F_CELL * LANE_PLANE) + p]
+                    seen = (fc == cell) | (fc == -1.0)
+                    fc = (cell if seen else -2.0) if i0 | i1 | i2 | i3 else fc
+                    st[p] = sw
+                    st[f_n + p] = n
+                    st[np.uint64(_F_CELL * LANE_PLANE) + p] = fc
+                    st[sv_at + p] = sv
+            elif step == _SUM_ALL:
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    sv = st[sv_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    _, sv, _ = _lane_sum(i0, w, la * va0 + lb * vb0 + lc * vc0, 0.0, sv, 0.0)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    _, sv, _ = _lane_sum(i1, w, la * va1 + lb * vb1 + lc * vc1, 0.0, sv, 0.0)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    _, sv, _ = _lane_sum(i2, w, la * va2 + lb * vb2 + lc * vc2, 0.0, sv, 0.0)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    _, sv, _ = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, 0.0, sv, 0.0)
+                    st[sv_at + p] = sv
+            else:
+                # _KEEP: Σw and the count only with channel 0 (the last); the others count locally
+                for k in range(n_lanes):
+                    fk = float(k)
+                    fx = fx0 + fk
+                    p = base + np.uint64(k)
+                    marked = st[f_mark + p] > 0.0
+                    ri = st[f_ri + p]
+                    rj = st[f_rj + p]
+                    sw = st[p]
+                    n = st[f_n + p]
+                    sv = st[sv_at + p]
+                    sg = st[sg_at + p]
+                    i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+                    i0 = _lane_kept(i0, marked, filtered, la, lb, lc, ri, rj, k0)
+                    sw, sv, sg, n = _lane_keep(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, sg, n)
+                    i1, la, lb, lc, w = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+                    i1 = _lane_kept(i1, marked, filtered, la, lb, lc, ri, rj, k1)
+                    sw, sv, sg, n = _lane_keep(i1, w, la * va1 + lb * vb1 + lc * vc1, sw, sv, sg, n)
+                    i2, la, lb, lc, w = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+                    i2 = _lane_kept(i2, marked, filtered, la, lb, lc, ri, rj, k2)
+                    sw, sv, sg, n = _lane_keep(i2, w, la * va2 + lb * vb2 + lc * vc2, sw, sv, sg, n)
+                    i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+                    i3 = _lane_kept(i3, marked, filtered, la, lb, lc, ri, rj, k3)
+                    sw, sv, sg, n = _lane_keep(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, sg, n)
+                    st[sv_at + p] = sv
+                    st[sg_at + p] = sg
+                    if c == 0:
+                        st[p] = sw
+                        st[f_n + p] = n
+    if not track_best:
+        return
+    fa0, fb0, fc0 = t[0, 31], t[0, 32], t[0, 33]
+    fa1, fb1, fc1 = t[1, 31], t[1, 32], t[1, 33]
+    fa2, fb2, fc2 = t[2, 31], t[2, 32], t[2, 33]
+    fa3, fb3, fc3 = t[3, 31], t[3, 32], t[3, 33]
+    keep = step == _KEEP
+    for r in range(yb - ya + 1):
+        g = r * 4 * _RB
+        lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
+        lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
+        lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
+        lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+        base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
+        for k in range(n_lanes):
+            fk = float(k)
+            fx = fx0 + fk
+            p = base + np.uint64(k)
+            bw = st[np.uint64(_F_BW * LANE_PLANE) + p]
+            bv = st[np.uint64(_F_BV * LANE_PLANE) + p]
+            marked = (st[f_mark + p] > 0.0) | (not keep)
+            ri = st[f_ri + p]
+            rj = st[f_rj + p]
+            f_k = filtered & keep
+            i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
+            i0 = _lane_kept(i0, marked, f_k, la, lb, lc, ri, rj, k0)
+            bw, bv = _lane_best(i0, la, lb, lc, fa0, fb0, fc0, bw, bv)
+            i1, la, lb, lc, _ = _lane(fk, fx, lo1, hi1, ca1, ba1, cb1, bb1, cc1, bc1)
+            i1 = _lane_kept(i1, marked, f_k, la, lb, lc, ri, rj, k1)
+            bw, bv = _lane_best(i1, la, lb, lc, fa1, fb1, fc1, bw, bv)
+            i2, la, lb, lc, _ = _lane(fk, fx, lo2, hi2, ca2, ba2, cb2, bb2, cc2, bc2)
+            i2 = _lane_kept(i2, marked, f_k, la, lb, lc, ri, rj, k2)
+            bw, bv = _lane_best(i2, la, lb, lc, fa2, fb2, fc2, bw, bv)
+            i3, la, lb, lc, _ = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
+            i3 = _lane_kept(i3, marked, f_k, la, lb, lc, ri, rj, k3)
+            bw, bv = _lane_best(i3, la, lb, lc, fa3, fb3, fc3, bw, bv)
+            st[np.uint64(_F_BW * LANE_PLANE) + p] = bw
+            st[np.uint64(_F_BV * LANE_PLANE) + p] = bv
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _any_marked(
+    groups: np.ndarray, xa: float, xb: float, ya: float, yb: float, xt0: int, xt1: int, y0: int, y1: int
+) -> bool:
+    """Whether any group of the tile (columns xt0..xt1, rows y0..y1) within xa..xb, ya..yb holds a marked pixel."""
+    if not (xa <= xb):  # NaN: no range known
+        xa = float(xt0)
+        xb = float(xt1)
+    if not (ya <= yb):
+        ya = float(y0)
+        yb = float(y1)
+    if xb < xt0 or xa > xt1 or yb < y0 or ya > y1:
+        return False
+    # clipped to the tile before any conversion to int (a range may reach far beyond the image)
+    qa = (int(max(xa, float(xt0))) - xt0) // MARK_COLS
+    qb = (int(min(xb, float(xt1))) - xt0) // MARK_COLS
+    ra = (int(max(ya, float(y0))) - y0) // MARK_ROWS
+    rb = (int(min(yb, float(y1))) - y0) // MARK_ROWS
+    found = False
+    for gr in range(ra, rb + 1):
+        for q in range(qa, qb + 1):
+            found |= groups[gr, q]
+    return found
+
+
+@njit(cache=True, nogil=True)
+def _tmrp_ranges(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """
+    Target ranges of the cells of each source row, per block of BLOCK cells and for the whole row.
+
+    Returns (4, Hs - 1, n_blocks + 1): v min, v max, u min, u max; column n_blocks is the whole row.
+    """
+    lo, hi = _block_ranges(v, 2)
+    ulo, uhi = _block_ranges(u, 2)
+    n_rows, n_blocks = lo.shape
+    ranges = np.empty((4, n_rows, n_blocks + 1))
+    for j in range(n_rows):
+        for blk in range(n_blocks):
+            ranges[0, j, blk] = lo[j, blk]
+            ranges[1, j, blk] = hi[j, blk]
+            ranges[2, j, blk] = ulo[j, blk]
+            ranges[3, j, blk] = uhi[j, blk]
+        ranges[0, j, n_blocks] = lo[j].min() if n_blocks > 0 else np.inf
+        ranges[1, j, n_blocks] = hi[j].max() if n_blocks > 0 else -np.inf
+        ranges[2, j, n_blocks] = ulo[j].min() if n_blocks > 0 else np.inf
+        ranges[3, j, n_blocks] = uhi[j].max() if n_blocks > 0 else -np.inf
+    return ranges
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _reaches(ranges: np.ndarray, j: int, blk: int, xt0: int, xt1: int, y0: int, y1: int) -> bool:
+    """Whether block blk (the whole row: blk = n_blocks) of source row j may reach the tile (NaN: it may)."""
+    return not (ranges[1, j, blk] < y0 or ranges[0, j, blk] > y1 or ranges[3, j, blk] < xt0 or ranges[2, j, blk] > xt1)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _valid_corners(u: np.ndarray, j: int, i: int, idx: np.ndarray) -> tuple[int, float, float]:
+    """Codes of cell (i, j)'s valid corners in corner order into idx; returns (how many, their min u, max u)."""
+    n = 0
+    cu0 = np.inf
+    cu1 = -np.inf
+    for c in range(4):
+        jj = j + (c >> 1)
+        ii = i + (c & 1)
+        uu = u[jj, ii]
+        if not math.isnan(uu):
+            idx[n] = (jj << VCODE_SHIFT) | ii
+            n += 1
+            cu0 = min(cu0, uu)
+            cu1 = max(cu1, uu)
+    return n, cu0, cu1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_corners(idx: np.ndarray, n: int, t: int) -> tuple[int, int, int]:
+    """
+    Corner codes of a cell's triangle t: the reference's triangles and corner order.
+
+    3 valid corners: the one triangle of them in order; 4: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR).
+    """
+    if n == 4:
+        return idx[t], idx[(t + 1) % 4], idx[(t + 2) % 4]
+    return idx[0], idx[1], idx[2]
+
+
+@njit(cache=True, nogil=True)
+def _tmrp_lane_pass(
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    ranges: np.ndarray,
+    y0: int,
+    y1: int,
+    xt0: int,
+    xt1: int,
+    step: int,
+    sgn: float,
+    track_best: bool,
+    st: np.ndarray,
+    groups: np.ndarray,
+) -> None:
+    """
+    One step of the lane pass (see TMRP_ROWS) for every cell reaching the tile, in row-major order.
+
+    The steps after _SUM_ALL only visit cells that may reach a group holding a marked pixel.
+    """
+    hs, ws = u.shape
+    n_ch = vals.shape[0]
+    t = np.empty((4, _TSLOT + 3 * n_ch))
+    ti = np.empty((4, 4), np.int64)
+    rb = np.empty(TMRP_ROWS * 4 * _RB)
+    idx = np.empty(4, np.int64)
+    n_blocks = ranges.shape[2] - 1
+    culled = step != _SUM_ALL
+    for j in range(hs - 1):
+        if not _reaches(ranges, j, n_blocks, xt0, xt1, y0, y1):
+            continue
+        for blk in range(n_blocks):
+            if not _reaches(ranges, j, blk, xt0, xt1, y0, y1):
+                continue
+            if culled and not _any_marked(
+                groups, ranges[2, j, blk], ranges[3, j, blk], ranges[0, j, blk], ranges[1, j, blk], xt0, xt1, y0, y1
+            ):
+                continue
+            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+                n, cu0, cu1 = _valid_corners(u, j, i, idx)
+                if n < 3 or cu1 < xt0 or cu0 > xt1:
+                    continue
+                if culled:
+                    cv0 = min(v[j, i], v[j, i + 1], v[j + 1, i], v[j + 1, i + 1])  # NaN: no range known
+                    cv1 = max(v[j, i], v[j, i + 1], v[j + 1, i], v[j + 1, i + 1])
+                    if not _any_marked(groups, cu0, cu1, cv0, cv1, xt0, xt1, y0, y1):
+                        continue
+                cell = float(j * ws + i)
+                if n == 4:
+                    x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
+                    if x0 <= x1:
+                        _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
+                    continue
+                n_tri = 0
+                for tr in range(1 if n == 3 else 4):
+                    pa, pb, pc = _tmrp_corners(idx, n, tr)
+                    ja, ia = pa >> VCODE_SHIFT, pa & VCODE_MASK
+                    jb, ib = pb >> VCODE_SHIFT, pb & VCODE_MASK
+                    jc, ic = pc >> VCODE_SHIFT, pc & VCODE_MASK
+                    if _tmrp_setup(
+                        u[ja, ia], v[ja, ia], ja, ia, u[jb, ib], v[jb, ib], jb, ib, u[jc, ic], v[jc, ic], jc, ic,
+                        vals, xt0, xt1, y0, y1, t, ti, n_tri,
+                    ):  # fmt: skip
+                        n_tri += 1
+                if n_tri == 0:
+                    continue
+                x0 = ti[0, 0]
+                x1 = ti[0, 1]
+                ya = ti[0, 2]
+                yb = ti[0, 3]
+                for s in range(1, n_tri):
+                    x0 = min(x0, ti[s, 0])
+                    x1 = max(x1, ti[s, 1])
+                    ya = min(ya, ti[s, 2])
+                    yb = max(yb, ti[s, 3])
+                _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
+                _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
+
+
+@njit(cache=True, nogil=True, parallel=True)
+def raster_tmrp(
+    u: np.ndarray,
+    v: np.ndarray,
+    vals: np.ndarray,
+    filter_mode: int,
+    s_state: np.ndarray,
+    s_groups: np.ndarray,
+    out: np.ndarray,
+    best_vertex: np.ndarray,
+    plane0: np.ndarray,
+    conv: np.ndarray,
+) -> None:
+    """
+    The paper's eq. 7 on a source-raster grid of target positions (u, v) and values vals (C, Hs, Ws).
+
+    Channel 0 is V, the value the min/max reference filter compares; every channel is blended with the same
+    contributions. out (C, H, W) float64 gets NaN where no contribution survives. best_vertex (H, W) int32 gets
+    the flat source index of the dominant vertex of the heaviest surviving contribution (-1 where empty), or is
+    (0, 0) and then not tracked. plane0 (H, W) of any numeric dtype, unless (0, 0), takes channel 0 instead of out[0],
+    converted as finish_plane converts with conv = (scale, round (0 or 1), lo, hi, fill). Per-thread tile scratch, allocated once by the caller: s_state (threads,
+    (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // MARK_ROWS, TMRP_TILE_COLS //
+    MARK_COLS) bool.
+    """
+    height = out.shape[1]
+    width = out.shape[2]
+    n_ch = vals.shape[0]
+    track_best = best_vertex.shape[0] > 0
+    sgn = 1.0 if filter_mode == FILTER_MIN else (-1.0 if filter_mode == FILTER_MAX else 0.0)
+    ranges = _tmrp_ranges(u, v)
+    n_bands = (height + TMRP_ROWS - 1) // TMRP_ROWS
+    n_tiles = (width + TMRP_TILE_COLS - 1) // TMRP_TILE_COLS
+    n_items = n_bands * n_tiles
+    stride = _spread_stride(n_items)
+    for k in prange(n_items):
+        tid = numba.get_thread_id()  # type: ignore[attr-defined]
+        # a static schedule gives each thread a contiguous run of k: spread it over the whole image
+        item = (k * stride) % n_items
+        band = item // n_tiles
+        y0 = np.int64(band * TMRP_ROWS)
+        y1 = np.int64(min(height, y0 + TMRP_ROWS) - 1)
+        xt0 = np.int64((item % n_tiles) * TMRP_TILE_COLS)
+        xt1 = np.int64(min(width, xt0 + TMRP_TILE_COLS) - 1)
+        rows = y1 - y0 + 1
+        cols = xt1 - xt0 + 1
+        st = s_state[tid]
+        groups = s_groups[tid]
+        _lane_reset(st, rows, cols, n_ch, track_best)
+        # the step as a plain int64, not a literal: one compiled lane pass instead of three (tmrp compiled in 65 s,
+        # now 41 s), the same speed (measured in one process: within 3 % either way at #1 and #2)
+        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups)
+        if _mark(st, rows, cols, n_ch, sgn != 0.0, groups):
+            if sgn != 0.0:
+                _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups)
+            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups)
+        _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
+
+
+@njit(cache=True, nogil=True)
+def _spread_stride(n: int) -> int:
+    """A stride coprime to n near n / golden ratio: k -> k * stride % n permutes 0..n-1 and spreads any run of k."""
+    stride = max(1, int(n * 0.618))
+    while True:
+        a, b = stride, n
+        while b:
+            a, b = b, a % b
+        if a == 1:
+            return stride
+        stride += 1
+
+
+@njit(cache=True, nogil=True)
+def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int, track_best: bool) -> None:
+    """
+    Empty the planes the _SUM_ALL step adds to, for a tile's rows x cols.
+
+    The others are set by _mark where they are read; the spare columns are never read.
+    """
+    for f in range(LANE_FIELDS + n_ch):
+        if f in (_F_MARK, _F_RV, _F_RI, _F_RJ) or (f in (_F_BW, _F_BV) and not track_best):
+            continue
+        fill = -1.0 if f in (_F_CELL, _F_BV) else 0.0
+        for r in range(rows):
+            at = np.uint64(f * LANE_PLANE + r * _STRIDE)
+            for k in range(cols):
+                st[at + np.uint64(k)] = fill
+
+
+@njit(cache=True, nogil=True)
+def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, groups: np.ndarray) -> bool:
+    """
+    Mark the pixels the _REFERENCE and _KEEP steps re-do, and empty their sums.
+
+    Marked: a single contribution (its value is its own, not w·val / w), or (filtered) contributions from more than
+    one cell. Fills the marked plane and groups (see MARK_ROWS); returns whether any pixel is marked.
+    """
+    groups[:] = False
+    any_marked = False
+    f_n = np.uint64(_F_N * LANE_PLANE)
+    f_mark = np.uint64(_F_MARK * LANE_PLANE)
+    for r in range(rows):
+        at = np.uint64(r * _STRIDE)
+        n_marked = 0.0
+        for xl in range(cols):
+            p = at + np.uint64(xl)
+            m = (st[f_n + p] == 1.0) | (filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0))
+            st[f_mark + p] = 1.0 if m else 0.0
+            n_marked += 1.0 if m else 0.0
+        if n_marked == 0.0:
+            continue
+        any_marked = True
+        for xl in range(cols):
+            p = at + np.uint64(xl)
+            if st[f_mark + p] > 0.0:
+                groups[r // MARK_ROWS, xl // MARK_COLS] = True
+                st[p] = 0.0
+                st[f_n + p] = 0.0
+                st[np.uint64(_F_BW * LANE_PLANE) + p] = 0.0
+                st[np.uint64(_F_BV * LANE_PLANE) + p] = -1.0
+                st[np.uint64(_F_RV * LANE_PLANE) + p] = np.inf
+                for c in range(n_ch):
+                    st[np.uint64((LANE_FIELDS + c) * LANE_PLANE) + p] = 0.0
+    return any_marked
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _finish_lanes(
+    st: np.ndarray,
+    rows: int,
+    cols: int,
+    y0: int,
+    xt0: int,
+    track_best: bool,
+    out: np.ndarray,
+    best_vertex: np.ndarray,
+    plane0: np.ndarray,
+    conv: np.ndarray,
+) -> None:
+    """
+    A tile's output: NaN where empty, the kept contribution's own value where one, else Σw·val / Σw.
+
+    Channel 0 goes to plane0 instead of out[0] unless plane0 is (0, 0), converted as _convert says.
+    """
+    n_ch = out.shape[0]
+    direct = plane0.shape[0] > 0
+    scale, round_int, lo, hi, fill = conv[0], conv[1] > 0.0, conv[2], conv[3], conv[4]
+    for r in range(rows):
+        uy = np.uint64(y0 + r)
+        at = np.uint64(r * _STRIDE)
+        for c in range(n_ch):
+            sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE) + at
+            sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE) + at
+            uc = np.uint64(c)
+            if c == 0 and direct:
+                for xl in range(cols):
+                    p = at + np.uint64(xl)
+                    n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                    val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
+                    plane0[uy, np.uint64(xt0 + xl)] = _convert(
+                        val if n > 0.0 else math.nan, scale, round_int, lo, hi, fill
+                    )
+                continue
+            for xl in range(cols):
+                ux = np.uint64(xt0 + xl)
+                p = at + np.uint64(xl)
+                n = st[np.uint64(_F_N * LANE_PLANE) + p]
+                val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
+                out[uc, uy, ux] = val if n > 0.0 else math.nan
+        if track_best:
+            for xl in range(cols):
+                p = at + np.uint64(xl)
+                best_vertex[uy, np.uint64(xt0 + xl)] = np.int32(st[np.uint64(_F_BV * LANE_PLANE) + p])

@@ -28,3 +28,73 @@ def test_core_and_msgconv_run_without_ros() -> None:
     out = subprocess.run([sys.executable, '-c', PROBE], capture_output=True, text=True, check=False, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith('ok')
+
+
+def _import_graph() -> dict[str, set[str]]:
+    """module -> the tmrp_ros modules it imports (at any level, TYPE_CHECKING blocks excepted)."""
+    import ast
+    from pathlib import Path
+
+    import tmrp_ros
+
+    root = Path(tmrp_ros.__file__).parent
+    modules = {}
+    for path in root.rglob('*.py'):
+        parts = path.relative_to(root.parent).with_suffix('').parts
+        name = '.'.join(parts[:-1] if parts[-1] == '__init__' else parts)
+        modules[name] = path
+    graph: dict[str, set[str]] = {}
+    for name, path in modules.items():
+        tree = ast.parse(path.read_text())
+        skip = {
+            id(n)
+            for node in ast.walk(tree)
+            if isinstance(node, ast.If) and 'TYPE_CHECKING' in ast.unparse(node.test)
+            for n in ast.walk(node)
+        }
+        deps: set[str] = set()
+        for node in ast.walk(tree):
+            if id(node) in skip:
+                continue
+            if isinstance(node, ast.Import):
+                deps.update(a.name for a in node.names if a.name in modules)
+            elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith('tmrp_ros'):
+                for a in node.names:
+                    sub = f'{node.module}.{a.name}'
+                    deps.add(sub if sub in modules else node.module)
+        graph[name] = deps - {name}
+    return graph
+
+
+def test_no_import_cycle_in_the_package() -> None:
+    """Walk every module's imports (lazy ones included): the package's import graph has no cycle."""
+    graph = _import_graph()
+    state: dict[str, int] = {}
+    stack: list[str] = []
+
+    def visit(node: str) -> None:
+        state[node] = 1
+        stack.append(node)
+        for dep in sorted(graph.get(node, ())):
+            if state.get(dep) == 1:
+                cycle = [*stack[stack.index(dep) :], dep]
+                raise AssertionError('import cycle: ' + ' -> '.join(cycle))
+            if dep not in state:
+                visit(dep)
+        stack.pop()
+        state[node] = 2
+
+    for module in sorted(graph):
+        if module not in state:
+            visit(module)
+    assert 'tmrp_ros.core.registration' in graph
+
+
+def test_the_core_never_imports_the_azure_kinect_calibration_or_the_shells() -> None:
+    """tmrp_ros.core (but its k4a calibration module) depends on nothing outside it, nor on core.k4a."""
+    graph = _import_graph()
+    for module, deps in graph.items():
+        if not module.startswith('tmrp_ros.core') or module == 'tmrp_ros.core.k4a':
+            continue
+        outside = {d for d in deps if not d.startswith('tmrp_ros.core') or d == 'tmrp_ros.core.k4a'}
+        assert not outside, (module, outside)

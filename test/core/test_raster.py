@@ -11,6 +11,7 @@ import pytest
 
 from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
+from tmrp_ros.core.backends import MeshBackend
 from tmrp_ros.core.kernels import zbuffer
 from tmrp_ros.core.tmrp import band_rows_for
 
@@ -95,10 +96,12 @@ def test_vertices_are_the_target_projection_of_the_source_points(model: str) -> 
     uv, valid = target.project(points)
     valid &= np.isfinite(depth.ravel())
     assert valid.mean() > 0.8
-    np.testing.assert_array_equal(np.isfinite(reg._u.ravel()), valid)
-    np.testing.assert_allclose(reg._u.ravel()[valid], uv[valid, 0], rtol=0, atol=1e-8)
-    np.testing.assert_allclose(reg._v.ravel()[valid], uv[valid, 1], rtol=0, atol=1e-8)
-    np.testing.assert_allclose(reg._z.ravel()[valid], points[valid, 2], rtol=1e-15)
+    mesh = reg.backend
+    assert isinstance(mesh, MeshBackend)
+    np.testing.assert_array_equal(np.isfinite(mesh.u.ravel()), valid)
+    np.testing.assert_allclose(mesh.u.ravel()[valid], uv[valid, 0], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(mesh.v.ravel()[valid], uv[valid, 1], rtol=0, atol=1e-8)
+    np.testing.assert_allclose(mesh.z.ravel()[valid], points[valid, 2], rtol=1e-15)
 
 
 @pytest.mark.parametrize('pitch', [0.7, 5.0, 13.0])

@@ -3,10 +3,11 @@
 """
 Registration of a depth image, and channels measured in its raster, into a target camera.
 
-One :class:`Registration` is built per calibration (source camera, target camera, ``T_target_source``): it computes
-the source camera's ray table, the target lens parameters and every buffer once. Per frame,
-:meth:`Registration.register` runs two kernel calls: vertices (ray x depth -> source point -> target frame ->
-target lens), then the chosen rasterizer, which writes depth and channels together.
+One :class:`Registration` is built per calibration (source camera, target camera, ``T_target_source``): it validates
+the cameras and options and builds its method's backend (:mod:`.backends`), which computes the source camera's ray
+table, the target lens parameters and every buffer once. Per frame, :meth:`Registration.register` checks the arrays
+and hands them to the backend: two kernel calls, the vertices (ray x depth -> source point -> target frame ->
+target lens), then the method's rasterizer, which writes depth and channels together.
 
 Depth in: (Hs, Ws) uint16 millimetres (0 invalid) or float32 metres (NaN, inf and 0 invalid), Z along the source
 optical axis. Depth out: (Ht, Wt) in the input's dtype and invalid convention, Z along the *target* optical axis.
@@ -14,25 +15,17 @@ optical axis. Depth out: (Ht, Wt) in the input's dtype and invalid convention, Z
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import threading
 import time
 from typing import TYPE_CHECKING, Any, Literal
 
-import numba
 import numpy as np
 
+from tmrp_ros.core.backends import BACKENDS, Backend, BackendOptions, RegistrationResult
 from tmrp_ros.core.camera import CameraModel
 from tmrp_ros.core.errors import CalibrationError, InputError
-from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer
-from tmrp_ros.core.tmrp import (
-    DEFAULT_MAX_TARGET_PIXELS,
-    TmrpScratch,
-    band_rows_for,
-    check_target_size,
-    filter_code,
-)
+from tmrp_ros.core.tmrp import DEFAULT_MAX_TARGET_PIXELS, check_target_size, filter_code
 from tmrp_ros.core.transform import RigidTransform
 
 if TYPE_CHECKING:
@@ -69,29 +62,6 @@ DEFAULT_MAX_SOURCE_PIXELS = 8_000_000
 DEFAULT_DISCONTINUITY_RATIO = 0.05
 
 
-@dataclasses.dataclass(frozen=True)
-class RegistrationResult:
-    """
-    One registered frame, aligned to the target camera.
-
-    Attributes:
-        depth: (Ht, Wt) target-frame Z, in the input's dtype: uint16 mm with 0 invalid, or float32 m with NaN.
-        channels: name -> (Ht, Wt) array in that channel's input dtype; NaN (floats) or 0 (integers) where empty.
-        valid_source_points: how many source pixels became vertices (valid depth that lands in the target lens).
-    """
-
-    depth: NDArray[Any]
-    channels: dict[str, NDArray[Any]]
-    valid_source_points: int
-
-    @property
-    def valid(self) -> NDArray[np.bool_]:
-        """(Ht, Wt) bool: where the registered depth is valid."""
-        if self.depth.dtype == np.uint16:
-            return np.asarray(self.depth != 0)
-        return np.asarray(np.isfinite(self.depth))
-
-
 def check_source_size(height: int, width: int, max_pixels: int) -> None:
     """
     Refuse a source camera larger than max_pixels (its ray table and vertex planes are 40 bytes a pixel).
@@ -102,10 +72,6 @@ def check_source_size(height: int, width: int, max_pixels: int) -> None:
     if height * width > max_pixels:
         msg = f'source camera of {width}x{height} = {width * height} pixels exceeds max_source_pixels ({max_pixels})'
         raise CalibrationError(msg)
-
-
-def _fill_for(dtype: np.dtype[Any]) -> float:
-    return math.nan if np.issubdtype(dtype, np.floating) else 0.0
 
 
 def _native(arr: NDArray[Any]) -> NDArray[Any]:
@@ -204,36 +170,20 @@ class Registration:
         self.max_target_pixels = int(max_target_pixels)
         self.max_source_pixels = int(max_source_pixels)
 
-        # -- per calibration: rays, lens parameters, buffers
-        self._rays = np.ascontiguousarray(np.moveaxis(source.ray_table, 2, 0))  # (2, Hs, Ws): x plane, y plane
-        if not np.isfinite(self._rays[0]).any():
-            msg = f'no pixel of the {source.width}x{source.height} source camera could be undistorted'
-            raise CalibrationError(msg)
-        self._lens = target.kernel_params
-        self._rot = np.ascontiguousarray(T_target_source.rotation)
-        self._trans = np.ascontiguousarray(T_target_source.translation)
-        hs, ws = source.height, source.width
-        ht, wt = target.height, target.width
-        self._u = np.empty((hs, ws))
-        self._v = np.empty((hs, ws))
-        self._z = np.empty((hs, ws))
-        self._ids = np.empty((ht, wt) if method == 'tmrp' else (0, 0), np.int32)
-        self._tmrp_scratch: TmrpScratch | None = None
-        self._set_up_bands()
-        self._planes = np.empty((0, ht, wt), np.float32)
-        self._tmrp_out: NDArray[np.float64] | None = None
-        self._tmrp_vals = np.empty((0, hs, ws))
-        if method == 'k4a':
-            self._setup_k4a(sdk_calibration)
-
-    def _set_up_bands(self) -> None:
-        """Row bands for numba's current thread count, and the per-thread band buffers of the z-buffer and splat."""
-        self._band_rows, self._threads = band_rows_for(self.target.height)
-        shape = (
-            (self._threads, self._band_rows, self.target.width) if self.method in ('zbuffer', 'splat') else (0, 0, 0)
+        # -- per calibration: the method's backend builds its state and buffers
+        self.backend: Backend = BACKENDS[method](
+            BackendOptions(
+                source=source,
+                target=target,
+                T_target_source=T_target_source,
+                filter_code=self._filter_code,
+                discontinuity_ratio=ratio,
+                depth_min_m=dmin,
+                depth_max_m=dmax,
+                interpolation_of=self.interpolation_of,
+                sdk_calibration=sdk_calibration,
+            )
         )
-        self._zbuf = np.empty(shape, np.float32)
-        self._tmrp_scratch = None
 
     # ---------------------------------------------------------------- per frame
     def interpolation_of(self, name: str) -> Interpolation:
@@ -287,197 +237,8 @@ class Registration:
             InputError: wrong type, dtype or shape of depth or a channel.
         """
         depth_arr, chans = self._check_frame(depth, channels)
-        if numba.get_num_threads() != self._threads:  # the kernels index per-thread buffers by thread id
-            self._set_up_bands()
-        if self.method == 'k4a':
-            return self._register_k4a(depth_arr, chans)
-        ht, wt = self.target.height, self.target.width
-        scale = 0.001 if depth_arr.dtype == np.uint16 else 1.0
-        intr, model, coeffs, max_r2 = self._lens
-        n_valid = vertices.compute_vertices(
-            depth_arr,
-            scale,
-            self._rays,
-            self._rot,
-            self._trans,
-            intr,
-            model,
-            coeffs,
-            max_r2,
-            self.depth_min_m,
-            self.depth_max_m,
-            self._u,
-            self._v,
-            self._z,
-        )
-        out_mm = depth_arr.dtype == np.uint16
-        out_depth = np.empty((ht, wt), depth_arr.dtype)
-        out_chans: dict[str, NDArray[Any]] = {}
-        if self.method == 'tmrp':
-            self._register_tmrp(depth_arr.dtype, chans, out_depth, out_chans)
-            return RegistrationResult(out_depth, out_chans, n_valid)
-        names = list(chans)
-        vals = self._channel_stack(chans, names)
-        chan_out = self._channel_planes(len(names))
-        if self.method == 'zbuffer':
-            nearest = np.array([self.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-            zbuffer.raster_zbuffer(
-                self._u,
-                self._v,
-                self._z,
-                vals,
-                nearest,
-                self.discontinuity_ratio,
-                self._band_rows,
-                self._threads,
-                self._zbuf,
-                chan_out,
-                out_mm,
-                out_depth,
-            )
-        else:
-            splat.raster_splat(
-                self._u,
-                self._v,
-                self._z,
-                vals,
-                self._band_rows,
-                self._threads,
-                self._zbuf,
-                chan_out,
-                out_mm,
-                out_depth,
-            )
-        for c, name in enumerate(names):
-            out_chans[name] = _finish_channel(chan_out[c], chans[name].dtype)
-        return RegistrationResult(out_depth, out_chans, n_valid)
-
-    def _setup_k4a(self, sdk: tuple[Any, Any, Any, Any] | None) -> None:
-        """SDK-congruent state: float32 intrinsics, the depth xy table, the extrinsic in mm."""
-        from tmrp_ros.core import k4a
-
-        if sdk is None:
-            src_i = k4a.K4aIntrinsics.from_camera_model(self.source)
-            dst_i = k4a.K4aIntrinsics.from_camera_model(self.target)
-            rot = self.T_target_source.rotation.astype(np.float32)
-            trans = (self.T_target_source.translation * 1000.0).astype(np.float32)
-        else:
-            src_i, dst_i, rot, trans = sdk
-        self._k4a_intr = dst_i.array()
-        self._k4a_xy = k4a.xy_table(src_i)
-        self._k4a_rot = np.ascontiguousarray(rot, dtype=np.float32)
-        self._k4a_trans = np.ascontiguousarray(trans, dtype=np.float32)
-        hs, ws = self.source.height, self.source.width
-        self._k4a_u = np.empty((hs, ws), np.float32)
-        self._k4a_v = np.empty((hs, ws), np.float32)
-        self._k4a_z = np.empty((hs, ws), np.float32)
-        self._k4a_valid = np.empty((hs, ws), np.bool_)
-
-    def _register_k4a(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
-        """The Azure Kinect SDK's CPU depth -> colour algorithm; channels as its 8/16-bit custom images."""
-        from tmrp_ros.core.kernels import k4a as k4a_kernels
-
-        if depth.dtype == np.float32:
-            mm = np.where(np.isfinite(depth) & (depth > 0), np.floor(depth * 1000.0 + 0.5), 0.0)
-            depth_mm = np.where(mm <= 65535, mm, 0).astype(np.uint16)
-        else:
-            depth_mm = depth
-        names = list(chans)
-        for name in names:
-            if chans[name].dtype not in (np.dtype(np.uint8), np.dtype(np.uint16)):
-                msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
-                raise InputError(msg)
-        k4a_kernels.k4a_vertices(
-            depth_mm,
-            self._k4a_xy,
-            self._k4a_rot,
-            self._k4a_trans,
-            self._k4a_intr,
-            self._k4a_u,
-            self._k4a_v,
-            self._k4a_z,
-            self._k4a_valid,
-        )
-        vals = self._channel_stack(chans, names)
-        modes = np.array([0 if self.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
-        planes = self._channel_planes(len(names))
-        out = np.empty((self.target.height, self.target.width), np.uint16)
-        k4a_kernels.k4a_raster(
-            self._k4a_u,
-            self._k4a_v,
-            self._k4a_z,
-            self._k4a_valid,
-            vals,
-            modes,
-            self._band_rows,
-            self._threads,
-            out,
-            planes,
-            np.zeros(len(names), np.float32),
-        )
-        out_chans = {name: planes[c].astype(chans[name].dtype) for c, name in enumerate(names)}
-        n_valid = int(self._k4a_valid.sum())
-        if depth.dtype == np.float32:
-            metres = np.where(out > 0, out.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
-            return RegistrationResult(metres, out_chans, n_valid)
-        return RegistrationResult(out, out_chans, n_valid)
-
-    def _channel_stack(self, chans: dict[str, NDArray[Any]], names: list[str]) -> NDArray[np.float32]:
-        """(C, Hs, Ws) float32 copy of the channels (the kernels read one dtype)."""
-        vals = np.empty((len(names), self.source.height, self.source.width), np.float32)
-        for c, name in enumerate(names):
-            vals[c] = chans[name]
-        return vals
-
-    def _channel_planes(self, n_ch: int) -> NDArray[np.float32]:
-        """(C, Ht, Wt) float32 scratch for the registered channels, kept between frames."""
-        if self._planes.shape[0] != n_ch:
-            self._planes = np.empty((n_ch, self.target.height, self.target.width), np.float32)
-        return self._planes
-
-    def _register_tmrp(
-        self,
-        depth_dtype: np.dtype[Any],
-        chans: dict[str, NDArray[Any]],
-        out_depth: NDArray[Any],
-        out_chans: dict[str, NDArray[Any]],
-    ) -> None:
-        ht, wt = self.target.height, self.target.width
-        hs, ws = self.source.height, self.source.width
-        linear = [n for n in chans if self.interpolation_of(n) == 'linear']
-        n_ch = 1 + len(linear)
-        if self._tmrp_out is None or self._tmrp_out.shape[0] != n_ch:  # per channel count, not per frame
-            self._tmrp_out = np.empty((n_ch, ht, wt))
-            self._tmrp_vals = np.empty((n_ch, hs, ws))
-        vals = self._tmrp_vals
-        vals[0] = self._z
-        for c, name in enumerate(linear, start=1):
-            vals[c] = chans[name]
-        if self._tmrp_scratch is None or self._tmrp_scratch.key[0] != n_ch:
-            self._tmrp_scratch = TmrpScratch(n_ch, self._threads)
-        # the heaviest contribution's vertex is only tracked for nearest channels
-        ids = self._ids if len(linear) < len(chans) else self._ids[:0, :0]
-        # depth straight into its output: uint16 mm rounded half up (0 and > 65535 mm invalid) or float metres
-        conv = (1000.0, True, 1.0, 65535.0, 0.0) if depth_dtype == np.uint16 else (1.0, False, 0.0, 0.0, math.nan)
-        self._tmrp_scratch.run(self._u, self._v, vals, self._filter_code, self._tmrp_out, ids, out_depth, conv)
-        for name, chan in chans.items():
-            if name in linear:
-                out_chans[name] = _finish_channel(self._tmrp_out[linear.index(name) + 1], chan.dtype)
-            else:
-                out = np.empty((ht, wt), chan.dtype)
-                _edges.gather_vertex_channel(self._ids, chan, _fill_for(chan.dtype), out)
-                out_chans[name] = out
-
-
-def _finish_channel(plane: NDArray[np.floating[Any]], dtype: np.dtype[Any]) -> NDArray[Any]:
-    """A float channel plane (NaN = empty) in the channel's own dtype: integers rounded half up, 0 where empty."""
-    out = np.empty(plane.shape, dtype)
-    if np.issubdtype(dtype, np.floating):
-        _edges.finish_plane(plane, 1.0, False, 0.0, 0.0, math.nan, out)
-    else:
-        info = np.iinfo(dtype)
-        _edges.finish_plane(plane, 1.0, True, float(info.min), float(info.max), 0.0, out)
-    return out
+        self.backend.follow_thread_count()
+        return self.backend.register(depth_arr, chans)
 
 
 def warm_up(

@@ -1,0 +1,368 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+A backend per registration method: each owns its per-calibration state, its buffers and its per-frame call.
+
+:class:`~tmrp_ros.core.registration.Registration` validates the cameras, options and each frame, picks the backend
+of its method (:data:`BACKENDS`) and returns what the backend's ``register`` returns. The mesh methods (zbuffer,
+tmrp, splat) share the vertex pass (:class:`MeshBackend`); k4a has the SDK's own (:class:`K4aBackend`). Backends are
+built once per calibration and allocate their image-sized buffers then; per frame only the outputs are new.
+Per-thread band buffers follow numba's thread count (re-made when it changes).
+
+Depth in: (Hs, Ws) uint16 millimetres (0 invalid) or float32 metres (NaN, inf and 0 invalid), Z along the source
+optical axis, checked by Registration. Depth out: (Ht, Wt) in the input's dtype and invalid convention, Z along the
+*target* optical axis.
+"""
+
+from __future__ import annotations
+
+import abc
+import dataclasses
+import math
+from typing import TYPE_CHECKING, Any
+
+import numba
+import numpy as np
+
+from tmrp_ros.core.errors import CalibrationError, InputError
+from tmrp_ros.core.k4a_lens import K4aIntrinsics, xy_table
+from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer
+from tmrp_ros.core.kernels import k4a as k4a_kernels
+from tmrp_ros.core.tmrp import TmrpScratch, band_rows_for
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import NDArray
+
+    from tmrp_ros.core.camera import CameraModel
+    from tmrp_ros.core.transform import RigidTransform
+
+__all__ = ['BACKENDS', 'Backend', 'BackendOptions', 'RegistrationResult']
+
+
+@dataclasses.dataclass(frozen=True)
+class RegistrationResult:
+    """
+    One registered frame, aligned to the target camera.
+
+    Attributes:
+        depth: (Ht, Wt) target-frame Z, in the input's dtype: uint16 mm with 0 invalid, or float32 m with NaN.
+        channels: name -> (Ht, Wt) array in that channel's input dtype; NaN (floats) or 0 (integers) where empty.
+        valid_source_points: how many source pixels became vertices (valid depth that lands in the target lens).
+    """
+
+    depth: NDArray[Any]
+    channels: dict[str, NDArray[Any]]
+    valid_source_points: int
+
+    @property
+    def valid(self) -> NDArray[np.bool_]:
+        """(Ht, Wt) bool: where the registered depth is valid."""
+        if self.depth.dtype == np.uint16:
+            return np.asarray(self.depth != 0)
+        return np.asarray(np.isfinite(self.depth))
+
+
+@dataclasses.dataclass(frozen=True)
+class BackendOptions:
+    """What a backend needs of a validated Registration: the calibration and the method's options."""
+
+    source: CameraModel
+    target: CameraModel
+    T_target_source: RigidTransform
+    filter_code: int
+    discontinuity_ratio: float
+    depth_min_m: float
+    depth_max_m: float
+    interpolation_of: Callable[[str], str]
+    sdk_calibration: tuple[Any, Any, Any, Any] | None
+
+
+class Backend(abc.ABC):
+    """One method's state and per-frame call; each method's subclass implements :meth:`register`."""
+
+    def __init__(self, opts: BackendOptions) -> None:
+        """Keep the options, set up the bands and the channel planes."""
+        self.opts = opts
+        self._planes = np.empty((0, opts.target.height, opts.target.width), np.float32)
+        self._set_up_bands()
+
+    def _set_up_bands(self) -> None:
+        """Row bands for numba's current thread count (and, in subclasses, the per-thread buffers)."""
+        self.band_rows, self.threads = band_rows_for(self.opts.target.height)
+
+    def follow_thread_count(self) -> None:
+        """Re-make the per-thread buffers when numba's thread count changed (the kernels index them by thread id)."""
+        if numba.get_num_threads() != self.threads:
+            self._set_up_bands()
+
+    @abc.abstractmethod
+    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+        """Register one checked frame (native byte order, C-contiguous, the source's shape)."""
+
+    def _channel_stack(self, chans: dict[str, NDArray[Any]], names: list[str]) -> NDArray[np.float32]:
+        """(C, Hs, Ws) float32 copy of the channels (the kernels read one dtype)."""
+        src = self.opts.source
+        vals = np.empty((len(names), src.height, src.width), np.float32)
+        for c, name in enumerate(names):
+            vals[c] = chans[name]
+        return vals
+
+    def _channel_planes(self, n_ch: int) -> NDArray[np.float32]:
+        """(C, Ht, Wt) float32 scratch for the registered channels, kept between frames."""
+        if self._planes.shape[0] != n_ch:
+            self._planes = np.empty((n_ch, self.opts.target.height, self.opts.target.width), np.float32)
+        return self._planes
+
+
+class MeshBackend(Backend):
+    """The vertex pass the mesh methods share: source rays, target lens, extrinsic and the (u, v, z) planes."""
+
+    def __init__(self, opts: BackendOptions) -> None:
+        """The source camera's ray table, the target lens parameters and the vertex planes, once per calibration."""
+        source = opts.source
+        self.rays = np.ascontiguousarray(np.moveaxis(source.ray_table, 2, 0))  # (2, Hs, Ws): x plane, y plane
+        if not np.isfinite(self.rays[0]).any():
+            msg = f'no pixel of the {source.width}x{source.height} source camera could be undistorted'
+            raise CalibrationError(msg)
+        self.lens = opts.target.kernel_params
+        self.rot = np.ascontiguousarray(opts.T_target_source.rotation)
+        self.trans = np.ascontiguousarray(opts.T_target_source.translation)
+        hs, ws = source.height, source.width
+        #: (Hs, Ws) float64 target u, v (pixels) and z (target Z, metres) of every source pixel; NaN where invalid.
+        self.u = np.empty((hs, ws))
+        self.v = np.empty((hs, ws))
+        self.z = np.empty((hs, ws))
+        super().__init__(opts)
+
+    def compute_vertices(self, depth: NDArray[Any]) -> int:
+        """Fill u, v, z from one depth frame; returns the number of valid vertices."""
+        intr, model, coeffs, max_r2 = self.lens
+        scale = 0.001 if depth.dtype == np.uint16 else 1.0
+        n_valid: int = vertices.compute_vertices(
+            depth,
+            scale,
+            self.rays,
+            self.rot,
+            self.trans,
+            intr,
+            model,
+            coeffs,
+            max_r2,
+            self.opts.depth_min_m,
+            self.opts.depth_max_m,
+            self.u,
+            self.v,
+            self.z,
+        )
+        return n_valid
+
+
+class _BandBackend(MeshBackend, abc.ABC):
+    """The z-buffer and the splat: a per-thread 1/Z band buffer, channels as float32 planes."""
+
+    def _set_up_bands(self) -> None:
+        super()._set_up_bands()
+        self.zbuf = np.empty((self.threads, self.band_rows, self.opts.target.width), np.float32)
+
+    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+        """Vertices, then the rasterizer into the depth and channel planes, then the channels in their dtypes."""
+        n_valid = self.compute_vertices(depth)
+        target = self.opts.target
+        out_depth = np.empty((target.height, target.width), depth.dtype)
+        names = list(chans)
+        vals = self._channel_stack(chans, names)
+        chan_out = self._channel_planes(len(names))
+        self._raster(names, vals, chan_out, depth.dtype == np.uint16, out_depth)
+        out_chans = {name: _finish_channel(chan_out[c], chans[name].dtype) for c, name in enumerate(names)}
+        return RegistrationResult(out_depth, out_chans, n_valid)
+
+    @abc.abstractmethod
+    def _raster(
+        self,
+        names: list[str],
+        vals: NDArray[np.float32],
+        chan_out: NDArray[np.float32],
+        out_mm: bool,
+        out_depth: NDArray[Any],
+    ) -> None:
+        """Rasterize the vertex planes into out_depth and chan_out (C, Ht, Wt) float32."""
+
+
+class ZbufferBackend(_BandBackend):
+    """Method zbuffer: the source mesh, nearest surface per pixel, the discontinuity guard (:mod:`.kernels.zbuffer`)."""
+
+    def _raster(
+        self,
+        names: list[str],
+        vals: NDArray[np.float32],
+        chan_out: NDArray[np.float32],
+        out_mm: bool,
+        out_depth: NDArray[Any],
+    ) -> None:
+        nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
+        zbuffer.raster_zbuffer(
+            self.u,
+            self.v,
+            self.z,
+            vals,
+            nearest,
+            self.opts.discontinuity_ratio,
+            self.band_rows,
+            self.threads,
+            self.zbuf,
+            chan_out,
+            out_mm,
+            out_depth,
+        )
+
+
+class SplatBackend(_BandBackend):
+    """Method splat: one point per source pixel with a z-buffer (:mod:`.kernels.splat`)."""
+
+    def _raster(
+        self,
+        names: list[str],
+        vals: NDArray[np.float32],
+        chan_out: NDArray[np.float32],
+        out_mm: bool,
+        out_depth: NDArray[Any],
+    ) -> None:
+        splat.raster_splat(
+            self.u, self.v, self.z, vals, self.band_rows, self.threads, self.zbuf, chan_out, out_mm, out_depth
+        )
+
+
+class TmrpBackend(MeshBackend):
+    """Method tmrp: the paper's eq. 7 on the vertex grid (:mod:`.kernels.tmrp`), V = target Z."""
+
+    def __init__(self, opts: BackendOptions) -> None:
+        """The heaviest-vertex plane; the value stack and outputs are kept per channel count."""
+        ht, wt = opts.target.height, opts.target.width
+        self.ids = np.empty((ht, wt), np.int32)
+        self._scratch: TmrpScratch | None = None
+        self._out: NDArray[np.float64] | None = None
+        self._vals = np.empty((0, opts.source.height, opts.source.width))
+        super().__init__(opts)
+
+    def _set_up_bands(self) -> None:
+        super()._set_up_bands()
+        self._scratch = None  # per thread: re-made for the new thread count on the next frame
+
+    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+        """Vertices, the lane pass (depth straight into its output), then the channels."""
+        n_valid = self.compute_vertices(depth)
+        ht, wt = self.opts.target.height, self.opts.target.width
+        hs, ws = self.opts.source.height, self.opts.source.width
+        out_depth = np.empty((ht, wt), depth.dtype)
+        linear = [n for n in chans if self.opts.interpolation_of(n) == 'linear']
+        n_ch = 1 + len(linear)
+        if self._out is None or self._out.shape[0] != n_ch:  # per channel count, not per frame
+            self._out = np.empty((n_ch, ht, wt))
+            self._vals = np.empty((n_ch, hs, ws))
+        vals = self._vals
+        vals[0] = self.z
+        for c, name in enumerate(linear, start=1):
+            vals[c] = chans[name]
+        if self._scratch is None or self._scratch.key[0] != n_ch:
+            self._scratch = TmrpScratch(n_ch, self.threads)
+        # the heaviest contribution's vertex is only tracked for nearest channels
+        ids = self.ids if len(linear) < len(chans) else self.ids[:0, :0]
+        # depth straight into its output: uint16 mm rounded half up (0 and > 65535 mm invalid) or float metres
+        conv = (1000.0, True, 1.0, 65535.0, 0.0) if depth.dtype == np.uint16 else (1.0, False, 0.0, 0.0, math.nan)
+        self._scratch.run(self.u, self.v, vals, self.opts.filter_code, self._out, ids, out_depth, conv)
+        out_chans: dict[str, NDArray[Any]] = {}
+        for name, chan in chans.items():
+            if name in linear:
+                out_chans[name] = _finish_channel(self._out[linear.index(name) + 1], chan.dtype)
+            else:
+                out = np.empty((ht, wt), chan.dtype)
+                _edges.gather_vertex_channel(self.ids, chan, _fill_for(chan.dtype), out)
+                out_chans[name] = out
+        return RegistrationResult(out_depth, out_chans, n_valid)
+
+
+class K4aBackend(Backend):
+    """Method k4a: the Azure Kinect SDK's CPU depth -> colour algorithm, float32 (:mod:`.kernels.k4a`)."""
+
+    def __init__(self, opts: BackendOptions) -> None:
+        """SDK-congruent state: float32 intrinsics, the depth xy table, the extrinsic in mm, the vertex planes."""
+        if opts.sdk_calibration is None:
+            src_i = K4aIntrinsics.from_camera_model(opts.source)
+            dst_i = K4aIntrinsics.from_camera_model(opts.target)
+            rot = opts.T_target_source.rotation.astype(np.float32)
+            trans = (opts.T_target_source.translation * 1000.0).astype(np.float32)
+        else:
+            src_i, dst_i, rot, trans = opts.sdk_calibration
+        self.intr = dst_i.array()
+        self.xy = xy_table(src_i)
+        self.rot = np.ascontiguousarray(rot, dtype=np.float32)
+        self.trans = np.ascontiguousarray(trans, dtype=np.float32)
+        hs, ws = opts.source.height, opts.source.width
+        self.u = np.empty((hs, ws), np.float32)
+        self.v = np.empty((hs, ws), np.float32)
+        self.z = np.empty((hs, ws), np.float32)
+        self.valid = np.empty((hs, ws), np.bool_)
+        super().__init__(opts)
+
+    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+        """The SDK's vertices and quad rasterizer; channels as its 8/16-bit custom images."""
+        if depth.dtype == np.float32:
+            mm = np.where(np.isfinite(depth) & (depth > 0), np.floor(depth * 1000.0 + 0.5), 0.0)
+            depth_mm = np.where(mm <= 65535, mm, 0).astype(np.uint16)
+        else:
+            depth_mm = depth
+        names = list(chans)
+        for name in names:
+            if chans[name].dtype not in (np.dtype(np.uint8), np.dtype(np.uint16)):
+                msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
+                raise InputError(msg)
+        k4a_kernels.k4a_vertices(depth_mm, self.xy, self.rot, self.trans, self.intr, self.u, self.v, self.z, self.valid)
+        vals = self._channel_stack(chans, names)
+        modes = np.array([0 if self.opts.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
+        planes = self._channel_planes(len(names))
+        out = np.empty((self.opts.target.height, self.opts.target.width), np.uint16)
+        k4a_kernels.k4a_raster(
+            self.u,
+            self.v,
+            self.z,
+            self.valid,
+            vals,
+            modes,
+            self.band_rows,
+            self.threads,
+            out,
+            planes,
+            np.zeros(len(names), np.float32),
+        )
+        out_chans = {name: planes[c].astype(chans[name].dtype) for c, name in enumerate(names)}
+        n_valid = int(self.valid.sum())
+        if depth.dtype == np.float32:
+            metres = np.where(out > 0, out.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+            return RegistrationResult(metres, out_chans, n_valid)
+        return RegistrationResult(out, out_chans, n_valid)
+
+
+#: method name -> its backend.
+BACKENDS: dict[str, type[Backend]] = {
+    'zbuffer': ZbufferBackend,
+    'tmrp': TmrpBackend,
+    'splat': SplatBackend,
+    'k4a': K4aBackend,
+}
+
+
+def _fill_for(dtype: np.dtype[Any]) -> float:
+    return math.nan if np.issubdtype(dtype, np.floating) else 0.0
+
+
+def _finish_channel(plane: NDArray[np.floating[Any]], dtype: np.dtype[Any]) -> NDArray[Any]:
+    """A float channel plane (NaN = empty) in the channel's own dtype: integers rounded half up, 0 where empty."""
+    out = np.empty(plane.shape, dtype)
+    if np.issubdtype(dtype, np.floating):
+        _edges.finish_plane(plane, 1.0, False, 0.0, 0.0, math.nan, out)
+    else:
+        info = np.iinfo(dtype)
+        _edges.finish_plane(plane, 1.0, True, float(info.min), float(info.max), 0.0, out)
+    return out

@@ -1,7 +1,7 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
 """
-Launch tmrp_register_node (ROS installs with launch_ros; pip installs use ``python -m tmrp_ros.node``).
+Launch tmrp_register_node (ROS installs with launch_ros; pip installs use ``python -m tmrp_ros.ros.node``).
 
 ``ros2 launch tmrp_ros tmrp_ros.launch.py params_file:=/path/params.yaml namespace:=/camera``, with
 ``synthetic:=true`` to start the synthetic publisher too (and its extrinsic from config/synthetic.yaml).

@@ -12,7 +12,7 @@ stamp="$VENV/.tmrp_installed"
 if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,test]'
-  # every kernel into numba's cache now, so that the first node start is warm (tmrp_ros/precompile.py)
-  "$VENV/bin/python" -m tmrp_ros.precompile
+  # every kernel into numba's cache now, so that the first node start is warm (tmrp_ros/tools/precompile.py)
+  "$VENV/bin/python" -m tmrp_ros.tools.precompile
   touch "$stamp"
 fi

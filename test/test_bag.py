@@ -9,12 +9,12 @@ from typing import TYPE_CHECKING
 import numpy as np
 import pytest
 
-from tmrp_ros import msgconv
 from tmrp_ros.bag import BagError, info, main, register_bag
-from tmrp_ros.bag_fixtures import write_synthetic_bag
 from tmrp_ros.core import Registration, synthetic
-from tmrp_ros.launching import config_path
-from tmrp_ros.params import load_yaml, validate
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.launching import config_path
+from tmrp_ros.ros.params import load_yaml, validate
+from tmrp_ros.testing import write_synthetic_bag
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -164,7 +164,7 @@ def test_camera_info_urls_replace_the_bags_camera_infos(tmp_path: Path) -> None:
 
 
 def test_progress_before_the_first_frame_shows_no_nan(capsys: pytest.CaptureFixture[str]) -> None:
-    from tmrp_ros.bag import _Progress
+    from tmrp_ros.bag.register import _Progress
 
     bar = _Progress(0, 10_000_000_000, enabled=True)
     bar.update(0, 0, final=True)

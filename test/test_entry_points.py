@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from tmrp_ros.launching import local_ros_env
+from tmrp_ros.ros.launching import local_ros_env
 
 ROOT = Path(__file__).resolve().parents[1]
 K4A_MKV = ROOT.parent / 'shared' / 'data' / 'azure-kinect' / 'recording.mkv'
@@ -55,7 +55,7 @@ def test_help_prints_usage_and_exits_0(name: str) -> None:
 
 
 def test_node_help_lists_every_parameter_with_its_default() -> None:
-    from tmrp_ros.params import PARAMETERS
+    from tmrp_ros.ros.params import PARAMETERS
 
     out = _call(SCRIPTS['tmrp_register_node'], ['--help'])
     for p in PARAMETERS:
@@ -118,7 +118,7 @@ def test_k4a_calibration_reads_the_modes_from_the_recording_and_refuses_a_contra
 def test_help_states_the_defaults_and_choices_the_issue_found_missing() -> None:
     """The demo offers k4a; the Azure Kinect tool says where its modes come from; the YAML lists every method."""
     from tmrp_ros.core import METHODS
-    from tmrp_ros.launching import config_path
+    from tmrp_ros.ros.launching import config_path
 
     assert 'k4a' in _call(SCRIPTS['tmrp_demo'], ['--help']).stdout
     text = ' '.join(_call(SCRIPTS['tmrp_k4a_calibration'], ['--help']).stdout.split())

@@ -10,10 +10,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel
-from tmrp_ros.k4a_tools import calibration_main, read_recording, register_main
-from tmrp_ros.params import load_yaml, validate
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.params import load_yaml, validate
+from tmrp_ros.tools.k4a import calibration_main, read_recording, register_main
 
 pytest.importorskip('av')
 pytest.importorskip('rosbags')

@@ -14,7 +14,7 @@ for name in ('rclpy', 'sensor_msgs', 'rosbags', 'diagnostic_msgs', 'tf2_ros', 'm
 import numpy as np
 import tmrp_ros.core as core
 import tmrp_ros.core.synthetic as syn
-import tmrp_ros.msgconv
+import tmrp_ros.ros.msgconv
 source, target, t = syn.camera_pair((40, 36), (160, 90))
 frame = syn.render_frame(source)
 out = core.Registration(source, target, t).register(frame.depth_mm).depth
@@ -24,7 +24,7 @@ print('ok')
 
 
 def test_core_and_msgconv_run_without_ros() -> None:
-    """tmrp_ros.core and tmrp_ros.msgconv never import rclpy, message packages or rosbags."""
+    """tmrp_ros.core and tmrp_ros.ros.msgconv never import rclpy, message packages or rosbags."""
     out = subprocess.run([sys.executable, '-c', PROBE], capture_output=True, text=True, check=False, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith('ok')
@@ -98,3 +98,13 @@ def test_the_core_never_imports_the_azure_kinect_calibration_or_the_shells() -> 
             continue
         outside = {d for d in deps if not d.startswith('tmrp_ros.core') or d == 'tmrp_ros.core.k4a'}
         assert not outside, (module, outside)
+
+
+def test_no_module_is_a_house() -> None:
+    """The layout keeps rooms small: no module of the package beyond about 700 lines (docs/architecture.md)."""
+    from pathlib import Path
+
+    import tmrp_ros
+
+    sizes = {p.name: len(p.read_text().splitlines()) for p in Path(tmrp_ros.__file__).parent.rglob('*.py')}
+    assert max(sizes.values()) <= 720, sorted(sizes.items(), key=lambda kv: -kv[1])[:3]

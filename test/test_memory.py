@@ -1,6 +1,6 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""tmrp_ros.memory: the executables' malloc tuning is explicit, applied only where called, and harmless."""
+"""tmrp_ros.process.memory: the executables' malloc tuning is explicit, applied only where called, and harmless."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import sys
 
 _PROBE = """
 import numpy as np
-import tmrp_ros.core, tmrp_ros.bag  # the library imports beside it
-from tmrp_ros.memory import keep_large_allocations
+import tmrp_ros.core, tmrp_ros.bag.register  # the library imports beside it
+from tmrp_ros.process.memory import keep_large_allocations
 ok = keep_large_allocations()
 # large buffers still allocate, fill and free normally afterwards
 for _ in range(3):
@@ -51,4 +51,8 @@ def test_only_entry_points_change_process_settings() -> None:
             for node in ast.walk(stmt):
                 if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'keep_large_allocations':
                     assert isinstance(stmt, ast.FunctionDef), f'{path.name} calls it at import'
-    assert sorted(callers) == [('bag.py', 'main'), ('bag_bench.py', 'main'), ('node.py', 'main')]
+    assert sorted(callers) == [
+        ('bag.py', 'main'),
+        ('cli.py', 'main'),
+        ('node.py', 'main'),
+    ]  # bench/bag, bag/cli, ros/node

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tmrp_ros.core import EncodingError
-from tmrp_ros.msgconv import fill_image, image_to_array
+from tmrp_ros.ros.msgconv import fill_image, image_to_array
 
 
 def _msg(arr: np.ndarray, encoding: str, *, pad: int = 0, big: bool = False) -> types.SimpleNamespace:
@@ -84,8 +84,8 @@ def test_allowed_encodings_are_enforced() -> None:
 def test_scaled_camera_info_describes_the_scaled_model() -> None:
     """scale_camera_info (what the node publishes with target_scale) agrees with CameraModel.scaled."""
     from tmrp_ros.core import CameraModel
-    from tmrp_ros.msgconv import fill_camera_info, scale_camera_info
-    from tmrp_ros.params import validate
+    from tmrp_ros.ros.msgconv import fill_camera_info, scale_camera_info
+    from tmrp_ros.ros.params import validate
 
     rgb = CameraModel(
         width=640,

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from tmrp_ros.core import CameraModel, synthetic
-from tmrp_ros.launching import config_path
-from tmrp_ros.params import PARAMETERS, ParameterError, defaults, load_yaml, validate
+from tmrp_ros.ros.launching import config_path
+from tmrp_ros.ros.params import PARAMETERS, ParameterError, defaults, load_yaml, validate
 
 if TYPE_CHECKING:
     from pathlib import Path

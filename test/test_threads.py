@@ -37,7 +37,7 @@ def test_importing_and_using_the_library_changes_no_process_setting() -> None:
 
 def test_configure_threading_makes_idle_threads_sleep() -> None:
     code = (
-        'import os\nfrom tmrp_ros.threads import configure_threading\nline = configure_threading()\n'
+        'import os\nfrom tmrp_ros.process.threads import configure_threading\nline = configure_threading()\n'
         'from tmrp_ros.core import warm_up\nwarm_up(("splat",))\nprint(os.environ["OMP_WAIT_POLICY"], "|", line)'
     )
     policy, line = _run(code).split(' | ')
@@ -47,13 +47,13 @@ def test_configure_threading_makes_idle_threads_sleep() -> None:
 
 
 def test_a_users_wait_policy_is_kept() -> None:
-    code = 'from tmrp_ros.threads import configure_threading\nprint(configure_threading())'
+    code = 'from tmrp_ros.process.threads import configure_threading\nprint(configure_threading())'
     assert 'OMP_WAIT_POLICY ACTIVE' in _run(code, OMP_WAIT_POLICY='ACTIVE')
 
 
 def test_too_late_changes_nothing() -> None:
     code = (
-        'import os, numba\nnumba.get_num_threads()\nfrom tmrp_ros.threads import configure_threading\n'
+        'import os, numba\nnumba.get_num_threads()\nfrom tmrp_ros.process.threads import configure_threading\n'
         'configure_threading()\nprint(os.environ.get("OMP_WAIT_POLICY"))'
     )
     assert _run(code) == 'None'

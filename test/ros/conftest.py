@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import pytest
 
-from tmrp_ros.launching import local_ros_env
+from tmrp_ros.ros.launching import local_ros_env
 
 os.environ.update(local_ros_env(domain_id=int(os.environ.get('ROS_DOMAIN_ID', '42'))))
 

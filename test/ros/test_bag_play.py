@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from test.ros.conftest import STARTUP_S, spin_until
-from tmrp_ros import msgconv
-from tmrp_ros.bag import register_bag
-from tmrp_ros.bag_fixtures import write_synthetic_bag
-from tmrp_ros.launching import config_path, ros_process
-from tmrp_ros.params import load_yaml
+from tmrp_ros.bag.register import register_bag
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.launching import config_path, ros_process
+from tmrp_ros.ros.params import load_yaml
+from tmrp_ros.testing import write_synthetic_bag
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -77,7 +77,7 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         '-p',
         'diagnostics_period:=0.2',
     ]
-    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         # ready once its subscriptions exist (made after the kernels are warm) and our subscriptions are matched
         # with its outputs: the node is lazy and skips frames nobody listens to
         assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, STARTUP_S)

@@ -18,10 +18,10 @@ import pytest
 
 from test.ros.conftest import STARTUP_S, spin_until
 from test.ros.test_node import _depth_msg, _watch_diagnostics
-from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration, synthetic
-from tmrp_ros.launching import config_path, ros_process
-from tmrp_ros.params import load_yaml, validate
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.launching import config_path, ros_process
+from tmrp_ros.ros.params import load_yaml, validate
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -135,7 +135,7 @@ def test_a_storm_of_malformed_input_leaves_the_node_up_and_exact(
         pub_depth.publish(_depth_msg(stamp[0], depth))
         return stamp[0]
 
-    with ros_process('tmrp_ros.node', args, env=ros_env, log=tmp_path / 'node.log') as proc:
+    with ros_process('tmrp_ros.ros.node', args, env=ros_env, log=tmp_path / 'node.log') as proc:
         start = time.monotonic()
         while not outputs and time.monotonic() - start < STARTUP_S:
             send_valid()

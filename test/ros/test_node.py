@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from test.ros.conftest import STARTUP_S, spin_until
-from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration
-from tmrp_ros.launching import config_path, ros_process
-from tmrp_ros.params import load_yaml, validate
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.launching import config_path, ros_process
+from tmrp_ros.ros.params import load_yaml, validate
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -51,8 +51,8 @@ class Recorder:
 @contextlib.contextmanager
 def _pair(ros_env: dict[str, str], tmp_path: Path, pub: list[str], node: list[str]) -> Iterator[None]:
     with (
-        ros_process('tmrp_ros.synthetic_publisher', pub, env=ros_env, log=tmp_path / 'pub.log'),
-        ros_process('tmrp_ros.node', node, env=ros_env, log=tmp_path / 'node.log'),
+        ros_process('tmrp_ros.ros.synthetic_publisher', pub, env=ros_env, log=tmp_path / 'pub.log'),
+        ros_process('tmrp_ros.ros.node', node, env=ros_env, log=tmp_path / 'node.log'),
     ):
         yield
 
@@ -217,7 +217,7 @@ def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], 
         got = spin_until(ros_node, lambda: len(outputs) > n, 5.0 if expect_output else 1.5)
         assert got == expect_output, (msg.encoding, msg.width, (tmp_path / 'node.log').read_text()[-2000:])
 
-    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         # wait for the node: re-send a good frame until it answers
         start = time.monotonic()
         while not outputs and time.monotonic() - start < STARTUP_S:
@@ -302,7 +302,7 @@ def test_use_rgb_timestamp(ros_env: dict[str, str], ros_node: Any, tmp_path: Pat
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'use_rgb_timestamp:=true']
     rgb_stamp_ns = 7_250_000_000
     infos[1].header.stamp.sec, infos[1].header.stamp.nanosec = divmod(rgb_stamp_ns, 1_000_000_000)
-    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         start = time.monotonic()
         t = 20_000_000_000
         while not outputs and time.monotonic() - start < STARTUP_S:

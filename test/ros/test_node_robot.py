@@ -17,10 +17,10 @@ import pytest
 
 from test.ros.conftest import STARTUP_S, spin_until
 from test.ros.test_node import _depth_msg, _hand_rig, _watch_diagnostics
-from tmrp_ros import msgconv
 from tmrp_ros.core import CameraModel, Registration, synthetic
-from tmrp_ros.launching import config_path, ros_process
-from tmrp_ros.params import load_yaml, validate
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.launching import config_path, ros_process
+from tmrp_ros.ros.params import load_yaml, validate
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -42,7 +42,7 @@ def test_a_bad_start_up_parameter_gets_one_line_and_status_2(
     ros_env: dict[str, str], args: list[str], words: tuple[str, ...]
 ) -> None:
     out = subprocess.run(
-        [sys.executable, '-m', 'tmrp_ros.node', '--ros-args', *args],
+        [sys.executable, '-m', 'tmrp_ros.ros.node', '--ros-args', *args],
         check=False,
         capture_output=True,
         text=True,
@@ -91,7 +91,7 @@ def test_waiting_array_parameters_absurd_sizes_and_warnings_per_reason(
         pub_ri.publish(infos[1])
         pub_depth.publish(msg)
 
-    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=log):
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=log):
         # nothing is published yet, but this process subscribes to the output: the node says what it waits for
         assert spin_until(ros_node, lambda: 'waiting on' in log.read_text(), STARTUP_S + 15.0), log.read_text()
         text = log.read_text()
@@ -155,7 +155,7 @@ def test_camera_info_urls_replace_the_topics(ros_env: dict[str, str], ros_node: 
         stamp[0] += 100_000_000
         pub.publish(_depth_msg(stamp[0], depth))
 
-    with ros_process('tmrp_ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         _wait_for_first_output(ros_node, send, outputs)
     settings = validate(load_yaml(config_path('synthetic.yaml')) | {'calibration': 'raw'})
     want = Registration(source, target, settings.extrinsic, **settings.registration_options).register(depth).depth
@@ -188,7 +188,7 @@ def test_another_method_compiles_in_the_background_while_the_first_serves(
         pub_ri.publish(infos[1])
         pub_depth.publish(msg)
 
-    with ros_process('tmrp_ros.node', node_args, env=env, log=log):
+    with ros_process('tmrp_ros.ros.node', node_args, env=env, log=log):
         _wait_for_first_output(ros_node, send, outputs)
         assert 'kernels of splat (uint16 depth): ready' in log.read_text()
         assert 'kernels of zbuffer' not in log.read_text()  # only the configured method was compiled
@@ -244,7 +244,7 @@ def test_a_method_switch_under_numbas_workqueue_layer_does_not_abort(
         pub_ri.publish(infos[1])
         pub_depth.publish(msg)
 
-    with ros_process('tmrp_ros.node', node_args, env=env, log=log) as proc:
+    with ros_process('tmrp_ros.ros.node', node_args, env=env, log=log) as proc:
         _wait_for_first_output(ros_node, send, outputs)
         client = AsyncParameterClient(ros_node, 'tmrp_register_node')
         assert client.wait_for_services(timeout_sec=10.0)

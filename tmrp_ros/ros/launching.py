@@ -24,7 +24,7 @@ if TYPE_CHECKING:
 
 __all__ = ['FASTDDS_PROFILE', 'config_path', 'local_ros_env', 'ros_process']
 
-_ROOT = Path(__file__).resolve().parent.parent
+_ROOT = Path(__file__).resolve().parents[2]
 
 
 def config_path(name: str) -> Path:

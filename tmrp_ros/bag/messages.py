@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmrp_ros import msgconv
+from tmrp_ros.ros import msgconv
 
 if TYPE_CHECKING:
     from tmrp_ros.core import CameraModel

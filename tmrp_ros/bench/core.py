@@ -12,7 +12,7 @@ ground truth of experiment #1. Kernels are compiled once (numba cache) and warme
 quiet time on every core, and the time on every core while an unrelated CPU-bound process (a spinning Python
 interpreter) occupies one core, all in the same process, the three phases alternating in rounds, with the ratio
 loaded / quiet 1-thread. ``--threading``
-picks the threading set-up to compare: ``passive`` (what every executable uses, :mod:`tmrp_ros.threads`),
+picks the threading set-up to compare: ``passive`` (what every executable uses, :mod:`tmrp_ros.process.threads`),
 ``spin`` (libgomp's default: no wait policy, idle threads spin a while), ``active`` (spin for ever), ``workqueue``
 or ``tbb`` (when installed).
 """
@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from tmrp_ros.cli import ArgumentParser, comma_list
+from tmrp_ros.process.cli import ArgumentParser, comma_list
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
@@ -40,7 +40,7 @@ EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
 }
 METHODS = ('zbuffer', 'tmrp', 'splat', 'k4a')
 THREADING = ('passive', 'spin', 'active', 'workqueue', 'tbb')
-K4A_CALIBRATION = Path(__file__).resolve().parents[2] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
+K4A_CALIBRATION = Path(__file__).resolve().parents[3] / 'shared' / 'data' / 'azure-kinect' / 'calibration.json'
 
 
 def _setup(experiment: str) -> tuple[Any, Any, Any, Any]:
@@ -83,7 +83,7 @@ def frame_times(reg: Any, depth_frames: list[Any], frames: int) -> list[float]:
 
 def _set_up_threading(threading: str) -> None:
     """Before numba's threading layer starts: the executables' default, or a set-up to compare with it."""
-    from tmrp_ros.threads import configure_threading
+    from tmrp_ros.process.threads import configure_threading
 
     if threading in {'workqueue', 'tbb'}:
         os.environ['NUMBA_THREADING_LAYER'] = threading
@@ -256,7 +256,7 @@ def main(argv: list[str] | None = None) -> int:
         _set_up_threading(args.threading)
         print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load)))
         return 0
-    from tmrp_ros.threads import configure_threading
+    from tmrp_ros.process.threads import configure_threading
 
     print(
         f'tmrp_ros core bench: {os.cpu_count()} CPUs, medians over {args.frames} frames, each method in its own '
@@ -281,7 +281,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         (sw, sh), (tw, th) = EXPERIMENTS[exp]
         for method in args.methods:
-            cmd = [sys.executable, '-m', 'tmrp_ros.bench', '--frames', str(args.frames), '--child', exp, method]
+            cmd = [sys.executable, '-m', 'tmrp_ros.bench.core', '--frames', str(args.frames), '--child', exp, method]
             cmd += ['--threading', args.threading] + (['--load'] if args.load else [])
             out = subprocess.run(cmd, check=False, capture_output=True, text=True)
             if out.returncode != 0:

@@ -26,11 +26,11 @@ import cv2
 import numpy as np
 import yaml
 
-from tmrp_ros import bagmsg
-from tmrp_ros.cli import ArgumentParser
+from tmrp_ros.bag import messages as bagmsg
 from tmrp_ros.core import TmrpError
 from tmrp_ros.core.k4a import COLOR_RESOLUTIONS, DEPTH_MODES, K4aCalibration
-from tmrp_ros.threads import configure_threading
+from tmrp_ros.process.cli import ArgumentParser
+from tmrp_ros.process.threads import configure_threading
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -238,7 +238,7 @@ def calibration_main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument('--out-dir', type=Path, required=True)
     args = parser.parse_args(argv)
-    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
+    configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
     try:
         depth_mode, color_resolution = _modes(args.calibration, args.depth_mode, args.color_resolution)
     except K4aRecordingError as err:
@@ -288,7 +288,7 @@ def register_recording(
     Writes a ROS 2 bag (atomically: a temporary folder renamed at the end) under /k4a/... and, with png_dir, overlay
     pictures. Returns the number of frames registered.
     """
-    from tmrp_ros.demo import colourize_depth, overlay
+    from tmrp_ros.tools.demo import colourize_depth, overlay
 
     rec = read_recording(path)
     cal = rec.calibration()
@@ -379,7 +379,7 @@ def register_main(argv: list[str] | None = None) -> int:
     parser.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
     parser.add_argument('--overwrite', action='store_true')
     args = parser.parse_args(argv)
-    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
+    configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
     if args.out is None and args.png is None:
         parser.error('give --out and/or --png')
     try:

@@ -1,15 +1,7 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
 """
-tmrp_bag: offline registration of recorded data, and replay for installs without ``ros2 bag``.
-
-- ``tmrp_bag info IN``: topics, types, counts, duration, and which topics look like depth + camera_info pairs.
-- ``tmrp_bag register IN OUT``: reads a ROS 2 bag (sqlite3 ``.db3`` or ``.mcap``) or a ROS 1 ``.bag`` with rosbags,
-  registers every depth frame (and the configured channels) with the bag's camera_infos (or camera_calibration
-  YAML files), and writes a ROS 2 bag with the registered topics and camera_info, stamped as the node stamps them.
-  Same parameters as the node, from the same YAML file (``--params-file``, ``-p name:=value``).
-- ``tmrp_bag play IN``: publishes a bag into the live graph at the recorded rate, with ``/clock``, preserving each
-  topic's recorded QoS where the bag stores it (needs rclpy).
+``tmrp_bag register``: every depth frame of a bag registered (with its channels) and written as a ROS 2 bag.
 
 Nothing is lost silently: every depth frame is registered or counted with its reason; a message that cannot be
 decoded is reported with its topic and time and skipped. Writing goes to a temporary folder beside OUT that is
@@ -18,118 +10,28 @@ renamed into place at the end, so an interrupted run leaves no half-written bag 
 
 from __future__ import annotations
 
-import argparse
 import collections
-import contextlib
 import dataclasses
 import os
 import shutil
-import signal
 import sys
 import time
 import types
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
-from tmrp_ros import bagmsg, msgconv
-from tmrp_ros.cli import ArgumentParser
+from tmrp_ros.bag import messages as bagmsg
+from tmrp_ros.bag.reader import IMAGE, INFO, BagError, UsageError, _info_view, _open_reader, _stamp_ns
 from tmrp_ros.core import CameraModel, Registration, TmrpError
-from tmrp_ros.memory import keep_large_allocations
-from tmrp_ros.params import ParameterError, load_yaml, validate
-from tmrp_ros.threads import configure_threading
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.params import validate
 
 if TYPE_CHECKING:
-    from collections.abc import Iterator, Sequence
+    from collections.abc import Sequence
+    from pathlib import Path
 
-__all__ = ['BagError', 'main', 'register_bag']
-
-IMAGE = 'sensor_msgs/msg/Image'
-INFO = 'sensor_msgs/msg/CameraInfo'
+__all__ = ['Summary', 'Topics', 'register_bag']
 
 
-class BagError(TmrpError):
-    """A bag cannot be read or written as asked."""
-
-
-class UsageError(BagError):
-    """The command line asks for something impossible (no such bag, an output that exists, an empty time range)."""
-
-
-def _stamp_ns(msg: Any) -> int:
-    return int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-
-
-def _info_view(msg: Any) -> Any:
-    """A CameraInfo with ROS 2 field names (ROS 1 spells D, K, R, P in capitals)."""
-    if hasattr(msg, 'k'):
-        return msg
-    return types.SimpleNamespace(
-        header=msg.header,
-        width=msg.width,
-        height=msg.height,
-        distortion_model=msg.distortion_model,
-        d=msg.D,
-        k=msg.K,
-        r=msg.R,
-        p=msg.P,
-        binning_x=msg.binning_x,
-        binning_y=msg.binning_y,
-        roi=msg.roi,
-    )
-
-
-def _namespace_of(topic: str, suffix: str) -> str:
-    return topic[: -len(suffix)] if topic.endswith(suffix) else topic.rsplit('/', 2)[0] + '/'
-
-
-@contextlib.contextmanager
-def _open_reader(path: Path) -> Iterator[Any]:
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
-
-    if not path.exists():
-        msg = f'{path}: no such bag'
-        raise UsageError(msg)
-    try:
-        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_KILTED))
-        reader.open()
-    except Exception as err:
-        msg = f'{path}: cannot open the bag: {err}'
-        raise BagError(msg) from None
-    try:
-        yield reader
-    finally:
-        reader.close()
-
-
-# ---------------------------------------------------------------------------------------------------------- info
-def info(path: Path) -> str:
-    """Human-readable summary of a bag."""
-    with _open_reader(path) as reader:
-        lines = [f'bag: {path}', f'duration: {(reader.duration or 0) / 1e9:.3f} s, messages: {reader.message_count}']
-        conns = sorted(reader.connections, key=lambda c: c.topic)
-        width = max((len(c.topic) for c in conns), default=10)
-        for c in conns:
-            lines.append(f'  {c.topic:<{width}}  {c.msgtype:<32} {c.msgcount:>7}')
-        topics = {c.topic: c.msgtype for c in conns}
-        pairs = []
-        for topic, msgtype in topics.items():
-            if msgtype == IMAGE and 'depth' in topic and 'registered' not in topic:
-                ns = topic.rsplit('/', 1)[0]
-                info_topic = f'{ns}/camera_info'
-                if topics.get(info_topic) == INFO:
-                    pairs.append(f'  depth {topic} + {info_topic}')
-        rgb_infos = [t for t, m in topics.items() if m == INFO and ('rgb' in t or 'color' in t)]
-        lines.append('depth + camera_info pairs:' if pairs else 'no depth + camera_info pair found')
-        lines += pairs
-        if rgb_infos:
-            lines.append('target camera_infos: ' + ', '.join(rgb_infos))
-        return '\n'.join(lines)
-
-
-# ---------------------------------------------------------------------------------------------------------- register
 @dataclasses.dataclass
 class Summary:
     """What a register run did."""
@@ -369,7 +271,7 @@ class _Registrar:
 
         import numba
 
-        from tmrp_ros.threads import concurrent_launches_safe
+        from tmrp_ros.process.threads import concurrent_launches_safe
 
         if not concurrent_launches_safe():  # numba's workqueue layer: one registration thread only
             workers = 1
@@ -638,213 +540,3 @@ def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -
     holder = types.SimpleNamespace()
     msgconv.target_camera_info(holder, rgb_msg, target, calibration)
     return bagmsg.camera_info_of(ts, bagmsg.header(ts, 0, rgb_msg.header.frame_id), holder)
-
-
-# ---------------------------------------------------------------------------------------------------------- play
-def play(
-    path: Path, *, rate: float = 1.0, loop: bool = False, start_s: float = 0.0, clock: bool = True, wait_s: float = 0.0
-) -> int:
-    """Publish a bag at its recorded pace (scaled by rate) with /clock; returns the number of messages sent."""
-    import importlib
-
-    import rclpy
-    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from rosbags.interfaces import ConnectionExtRosbag2
-    from rosbags.typesys import Stores, get_typestore
-    from rosgraph_msgs.msg import Clock
-
-    if rate <= 0:
-        msg = f'--rate must be > 0, got {rate}'
-        raise BagError(msg)
-    ts2 = get_typestore(Stores.ROS2_KILTED)
-    # rclpy's own SIGINT handler shuts the context down under a publish call (RCLError: publisher's context is
-    # invalid); instead Ctrl-C and SIGTERM raise KeyboardInterrupt here and the player stops cleanly
-    from rclpy.signals import SignalHandlerOptions
-
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    node = rclpy.create_node('tmrp_bag_player')
-    sent = 0
-    try:
-        with _open_reader(path) as reader:
-            pubs = {}
-            ros1 = {}
-            for c in reader.connections:
-                pkg, _, name = c.msgtype.split('/')
-                cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
-                qos = QoSProfile(depth=10)
-                if isinstance(c.ext, ConnectionExtRosbag2) and c.ext.offered_qos_profiles:
-                    rec = c.ext.offered_qos_profiles[0]
-                    # rosbags and rclpy number these policies alike: 1 reliable / transient local, 2 best effort /
-                    # volatile; anything else (system default, unknown) falls back to reliable / volatile
-                    rel, dur = rec.reliability.value, rec.durability.value
-                    qos.reliability = ReliabilityPolicy(rel) if rel in (1, 2) else ReliabilityPolicy.RELIABLE
-                    qos.durability = DurabilityPolicy(dur) if dur in (1, 2) else DurabilityPolicy.VOLATILE
-                    qos.depth = max(1, int(rec.depth) or 10)
-                elif c.topic == '/tf_static':
-                    qos.durability = DurabilityPolicy.TRANSIENT_LOCAL
-                pubs[c.id] = node.create_publisher(cls, c.topic, qos)
-                ros1[c.id] = not isinstance(c.ext, ConnectionExtRosbag2)
-            clock_pub = node.create_publisher(Clock, '/clock', 10) if clock else None
-            t0 = reader.start_time + int(start_s * 1e9)
-            # let subscribers match before the first message: every topic that has subscribers in the graph must be
-            # matched by its publisher (at least 1 s for discovery, at most 5 s)
-            start = time.monotonic()
-            topic_of = {c.id: c.topic for c in reader.connections}
-            while time.monotonic() - start < 5.0:
-                matched = all(
-                    pub.get_subscription_count() >= min(1, node.count_subscribers(topic_of[cid]))
-                    for cid, pub in pubs.items()
-                )
-                if matched and time.monotonic() - start >= 1.0:
-                    break
-                time.sleep(0.05)
-            time.sleep(max(0.0, wait_s))  # --wait: extra time for late joiners (their own discovery, laziness)
-            while True:
-                wall0 = time.monotonic()
-                last_clock = 0.0
-                for conn, stamp, raw in reader.messages(start=t0):
-                    due = wall0 + (stamp - t0) / 1e9 / rate
-                    while True:
-                        now = time.monotonic()
-                        if clock_pub is not None and now - last_clock >= 0.02:
-                            sim = t0 + int((now - wall0) * rate * 1e9)
-                            c_msg = Clock()
-                            c_msg.clock.sec, c_msg.clock.nanosec = divmod(min(sim, stamp), 1_000_000_000)
-                            clock_pub.publish(c_msg)
-                            last_clock = now
-                        if now >= due:
-                            break
-                        time.sleep(min(0.02, due - now))
-                    if clock_pub is not None:
-                        c_msg = Clock()
-                        c_msg.clock.sec, c_msg.clock.nanosec = divmod(stamp, 1_000_000_000)
-                        clock_pub.publish(c_msg)
-                    data = ts2.ros1_to_cdr(raw, conn.msgtype) if ros1[conn.id] else raw
-                    pubs[conn.id].publish(bytes(data))
-                    sent += 1
-                if not loop:
-                    break
-            # do not exit before subscribers have the last messages (they would be lost with us): reliable ones
-            # acknowledge, best-effort ones (sensor-data QoS) get a second of grace
-            from rclpy.duration import Duration
-
-            for pub in pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=2.0))
-            time.sleep(1.0)
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return sent
-
-
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt
-
-
-# ---------------------------------------------------------------------------------------------------------- CLI
-def _param_values(params_file: str | None, overrides: Sequence[str]) -> dict[str, Any]:
-    values: dict[str, Any] = load_yaml(params_file) if params_file else {}
-    for item in overrides:
-        if ':=' not in item:
-            msg = f'-p takes name:=value, got {item!r}'
-            raise ParameterError(msg)
-        name, text = item.split(':=', 1)
-        values[name] = yaml.safe_load(text)
-    return values
-
-
-def _channel_topic(text: str) -> tuple[str, str]:
-    name, sep, topic = text.partition('=')
-    if not sep or not name or not topic.startswith('/'):
-        msg = f'{text!r} is not NAME=/absolute/topic (e.g. ir=/camera/ir/image)'
-        raise argparse.ArgumentTypeError(msg)
-    return name, topic
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``tmrp_bag``."""
-    parser = ArgumentParser(prog='tmrp_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    sub = parser.add_subparsers(dest='command', required=True)
-    p_info = sub.add_parser('info', help='summarise a bag')
-    p_info.add_argument('bag', type=Path)
-    p_reg = sub.add_parser('register', help='register a bag offline into a new ROS 2 bag')
-    p_reg.add_argument('input', type=Path)
-    p_reg.add_argument('output', type=Path)
-    p_reg.add_argument('--params-file', help='node parameter YAML (as for tmrp_register_node)')
-    p_reg.add_argument('-p', dest='overrides', action='append', default=[], metavar='NAME:=VALUE')
-    p_reg.add_argument('--depth-topic')
-    p_reg.add_argument('--depth-info-topic')
-    p_reg.add_argument('--rgb-info-topic')
-    p_reg.add_argument(
-        '--channel-topic',
-        action='append',
-        default=[],
-        type=_channel_topic,
-        metavar='NAME=TOPIC',
-        help='e.g. ir=/cam/ir',
-    )
-    p_reg.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
-    p_reg.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
-    p_reg.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
-    p_reg.add_argument('--copy-inputs', action='store_true', help='also copy every input message')
-    p_reg.add_argument('--start', type=float, help='seconds after the bag start')
-    p_reg.add_argument('--end', type=float, help='seconds after the bag start')
-    p_reg.add_argument('--overwrite', action='store_true')
-    p_reg.add_argument('--no-progress', action='store_true')
-    p_play = sub.add_parser('play', help='publish a bag into the live graph with /clock')
-    p_play.add_argument('bag', type=Path)
-    p_play.add_argument('--rate', type=float, default=1.0)
-    p_play.add_argument('--loop', action='store_true')
-    p_play.add_argument('--start', type=float, default=0.0)
-    p_play.add_argument('--no-clock', action='store_true')
-    p_play.add_argument('--wait', type=float, default=0.0, help='seconds to wait after subscribers matched')
-    args = parser.parse_args(argv)
-    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
-    keep_large_allocations()
-    try:
-        if args.command == 'info':
-            print(info(args.bag))
-        elif args.command == 'register':
-            chan_topics = dict(args.channel_topic)
-            summary = register_bag(
-                args.input,
-                args.output,
-                values=_param_values(args.params_file, args.overrides),
-                topics={
-                    'depth': args.depth_topic,
-                    'depth_info': args.depth_info_topic,
-                    'rgb_info': args.rgb_info_topic,
-                    'channel_topics': chan_topics,
-                },
-                depth_calib=args.depth_calib,
-                rgb_calib=args.rgb_calib,
-                storage=args.storage,
-                copy_inputs=args.copy_inputs,
-                start_s=args.start,
-                end_s=args.end,
-                overwrite=args.overwrite,
-                progress=not args.no_progress,
-            )
-            print(summary.text())
-        else:
-            n = play(
-                args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock, wait_s=args.wait
-            )
-            print(f'published {n} messages')
-    except (UsageError, ParameterError) as err:  # the command line: one line, status 2
-        print(f'tmrp_bag: {err}', file=sys.stderr)
-        return 2
-    except (TmrpError, OSError) as err:
-        print(f'tmrp_bag: {err}', file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        what = 'no output written' if args.command == 'register' else 'stopped'
-        print(f'tmrp_bag: interrupted; {what}', file=sys.stderr)
-        return 130
-    return 0
-
-
-if __name__ == '__main__':
-    sys.exit(main())

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from tmrp_ros import bagmsg
+from tmrp_ros.bag import messages as bagmsg
 from tmrp_ros.core import synthetic
 
 if TYPE_CHECKING:

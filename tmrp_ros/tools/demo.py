@@ -3,7 +3,7 @@
 """
 The demo: synthetic publisher -> tmrp_register_node -> a viewer that saves pictures and prints rate and latency.
 
-``python -m tmrp_ros.demo [--out demo_out] [--seconds 10] [--experiment 1] [--method zbuffer]`` starts the
+``python -m tmrp_ros.tools.demo [--out demo_out] [--seconds 10] [--experiment 1] [--method zbuffer]`` starts the
 publisher and the node as processes on a private, localhost-only ROS domain, watches the outputs for a while and
 writes ``overlay.png`` (registered depth coloured over the RGB image), ``side_by_side.png`` (the raw depth, upscaled,
 next to that overlay) and ``registered_ir.png``, then prints frames/s and latency (median, p95) as the viewer saw
@@ -23,9 +23,9 @@ from typing import Any
 import cv2
 import numpy as np
 
-from tmrp_ros.cli import ArgumentParser
-from tmrp_ros.launching import config_path, local_ros_env, ros_process
-from tmrp_ros.threads import configure_threading
+from tmrp_ros.process.cli import ArgumentParser
+from tmrp_ros.process.threads import configure_threading
+from tmrp_ros.ros.launching import config_path, local_ros_env, ros_process
 
 __all__ = ['colourize_depth', 'main', 'overlay']
 
@@ -57,7 +57,7 @@ def _run_viewer(args: argparse.Namespace, out_dir: Path) -> dict[str, Any]:
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import Image
 
-    from tmrp_ros import msgconv
+    from tmrp_ros.ros import msgconv
 
     rclpy.init()
     node = Node('tmrp_demo_viewer')
@@ -152,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--method', default='zbuffer', choices=('zbuffer', 'tmrp', 'splat', 'k4a'))
     parser.add_argument('--startup-timeout', type=float, default=300.0)
     args = parser.parse_args(argv)
-    configure_threading()  # before numba starts its threads (tmrp_ros.threads)
+    configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
     out_dir = Path(args.out)
     out_dir.mkdir(parents=True, exist_ok=True)
     env = local_ros_env(int(os.environ['ROS_DOMAIN_ID']) if 'ROS_DOMAIN_ID' in os.environ else None)
@@ -168,8 +168,8 @@ def main(argv: list[str] | None = None) -> int:
         f'method:={args.method}',
     ]
     with (
-        ros_process('tmrp_ros.synthetic_publisher', pub_args, env=env, log=out_dir / 'publisher.log'),
-        ros_process('tmrp_ros.node', node_args, env=env, log=out_dir / 'node.log'),
+        ros_process('tmrp_ros.ros.synthetic_publisher', pub_args, env=env, log=out_dir / 'publisher.log'),
+        ros_process('tmrp_ros.ros.node', node_args, env=env, log=out_dir / 'node.log'),
     ):
         result = _run_viewer(args, out_dir)
     print(

@@ -14,8 +14,8 @@ from __future__ import annotations
 import sys
 import time
 
-from tmrp_ros.cli import ArgumentParser, comma_list
-from tmrp_ros.threads import configure_threading
+from tmrp_ros.process.cli import ArgumentParser, comma_list
+from tmrp_ros.process.threads import configure_threading
 
 __all__ = ['main']
 

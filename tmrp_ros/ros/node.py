@@ -1,0 +1,707 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+tmrp_register_node: registers depth (and channels in its raster) into the RGB camera, live.
+
+A drop-in for depth_image_proc's register node. Subscribes (relative names, remap freely):
+``depth/image_rect`` (16UC1 mm or 32FC1 m), ``depth/camera_info``, ``rgb/camera_info`` and, per configured channel
+NAME, ``NAME/image``. Publishes ``depth_registered/image_rect``, ``depth_registered/camera_info`` and
+``NAME_registered/image``, all with one header: frame_id of the RGB camera_info, stamp of the depth image (or of the
+RGB camera_info with ``use_rgb_timestamp``). Status on ``/diagnostics``.
+
+Threading: the executor thread only caches camera_infos and matches channels to depth by exact stamp; a worker
+thread registers, with a latest-frame-wins hand-off (a frame still waiting when a newer one is complete is dropped
+and counted). The configured method's kernels are compiled (or loaded from numba's cache) and warmed before anything
+is subscribed, with progress lines; another method set at runtime compiles on a thread of its own while the previous
+one keeps serving. Bad input drops that frame with a warning throttled per reason and a counter; the node keeps
+running. With no input for a few seconds it warns, naming each topic it waits on and what each has received.
+"""
+
+from __future__ import annotations
+
+import collections
+import contextlib
+import io
+import os
+import statistics
+import sys
+import tempfile
+import threading
+import time
+from typing import TYPE_CHECKING, Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos_overriding_options import QoSOverridingOptions
+from sensor_msgs.msg import CameraInfo, Image
+
+from tmrp_ros.core import CameraModel, Registration, TmrpError, warm_up
+from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
+from tmrp_ros.core.registration import check_source_size
+from tmrp_ros.process.memory import keep_large_allocations
+from tmrp_ros.process.threads import concurrent_launches_safe, configure_threading
+from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, validate
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterator
+
+    from rclpy.parameter import Parameter
+
+__all__ = ['RegisterNode', 'main', 'spin_node']
+
+#: Parameters whose change needs a restart (they shape subscriptions and publishers).
+RESTART_ONLY = ('channels', 'input_qos', 'output_qos', 'queue_size', 'use_tf', 'diagnostics_period')
+_WARN_PERIOD_S = 5.0
+#: Seconds without a registered frame after which the node says what it waits for (and again every period).
+WAIT_WARN_S = 5.0
+
+
+def _stamp_ns(stamp: Any) -> int:
+    return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+
+
+def qos_from_name(name: str, depth: int) -> QoSProfile:
+    """sensor_data (best effort, matches every publisher), reliable or best_effort, keep-last ``depth``."""
+    if name == 'sensor_data':
+        profile = QoSProfile(
+            history=qos_profile_sensor_data.history,
+            depth=max(depth, qos_profile_sensor_data.depth),
+            reliability=qos_profile_sensor_data.reliability,
+            durability=qos_profile_sensor_data.durability,
+        )
+        return profile
+    reliability = ReliabilityPolicy.RELIABLE if name == 'reliable' else ReliabilityPolicy.BEST_EFFORT
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
+
+
+class _Frame:
+    """A depth image and the channel images with its stamp, waiting for the worker."""
+
+    __slots__ = ('channels', 'depth', 'received')
+
+    def __init__(self, depth: Image | None = None) -> None:
+        self.depth = depth
+        self.channels: dict[str, Image] = {}
+        self.received = time.monotonic()
+
+
+class RegisterNode(Node):
+    """The registration node; see the module docstring for topics and behaviour."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        """Declare parameters, warm the kernels, then create publishers, subscriptions and the worker."""
+        super().__init__('tmrp_register_node', **kwargs)
+        # -- parameters (one schema: tmrp_ros.ros.params)
+        # dynamic typing: a wrong type (queue_size:=abc) reaches our validation, which names the parameter, the value
+        # and what is allowed, instead of failing inside rclpy
+        for p in PARAMETERS:
+            self.declare_parameter(
+                p.name, p.default, ParameterDescriptor(description=p.description, dynamic_typing=True)
+            )
+        self._settings: Settings = validate({p.name: self.get_parameter(p.name).value for p in PARAMETERS})
+        known = {p.name for p in PARAMETERS} | {'use_sim_time', 'start_type_description_service'}
+        for name in sorted(getattr(self, '_parameter_overrides', {})):
+            if name not in known and not name.startswith('qos_overrides.'):
+                self.get_logger().warning(f'parameter {name!r} is not a parameter of this node (a typo?); ignored')
+        self._pending_settings: Settings | None = None
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        v = self._settings.values
+
+        # -- counters and state shared with the worker
+        self._lock = threading.Lock()
+        self._wake = threading.Condition(self._lock)
+        self._slot: _Frame | None = None
+        self._stop = False
+        self._dropped: collections.Counter[str] = collections.Counter()
+        self._frames_in = 0
+        self._frames_out = 0
+        self._latency_ms: collections.deque[float] = collections.deque(maxlen=200)
+        self._process_ms: collections.deque[float] = collections.deque(maxlen=200)
+        self._out_times: collections.deque[float] = collections.deque(maxlen=200)
+        self._depth_info: CameraInfo | None = None
+        self._rgb_info: CameraInfo | None = None
+        self._info_generation = 0
+        self._pending: collections.OrderedDict[int, _Frame] = collections.OrderedDict()
+        self._last_stamp_ns = -1
+        self._registration: Registration | None = None
+        self._reg_key: tuple[Any, ...] | None = None
+        self._reg_built: tuple[Any, ...] | None = None  # (source, target, extrinsic, options) of _registration
+        self._target_info: CameraInfo | None = None
+        self._received: collections.Counter[str] = collections.Counter()  # per input topic key
+        self._warned_at: dict[str, float] = {}  # drop reason -> last warning (monotonic)
+        self._last_out = time.monotonic()
+        self._effective: tuple[Settings, str, Settings] | None = None  # (requested, method, settings used)
+
+        # -- the configured method's kernels, compiled (or loaded from numba's cache) before anything is subscribed;
+        # other methods compile on first use (see _on_set_parameters)
+        self.get_logger().info(configure_threading(None))
+        self._ready: set[str] = set()
+        self._compiling: dict[str, threading.Thread] = {}
+        self._serving = str(v['method'])
+        self._background_ok = concurrent_launches_safe()  # two threads may launch kernels at once (not workqueue)
+        seconds = warm_up((self._serving,), progress=self._log_info)
+        self._ready.add(self._serving)
+        self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
+
+        # -- optional TF
+        self._tf_buffer: Any = None
+        if v['use_tf']:
+            try:
+                import tf2_ros
+
+                self._tf_buffer = tf2_ros.Buffer()
+                self._tf_listener = tf2_ros.TransformListener(self._tf_buffer, self)
+            except ImportError:
+                self.get_logger().warning('use_tf is set but tf2_ros cannot be imported: using extrinsic.* parameters')
+
+        # -- publishers
+        out_qos = qos_from_name(v['output_qos'], max(1, v['queue_size']))
+        # qos_overrides./<topic>.publisher.* / .subscription.* parameters refine these per topic (REP 2003 style)
+        qo = QoSOverridingOptions.with_default_policies()
+        self._pub_depth = self.create_publisher(
+            Image, 'depth_registered/image_rect', out_qos, qos_overriding_options=qo
+        )
+        self._pub_info = self.create_publisher(
+            CameraInfo, 'depth_registered/camera_info', out_qos, qos_overriding_options=qo
+        )
+        self._pub_channels = {
+            name: self.create_publisher(Image, f'{name}_registered/image', out_qos, qos_overriding_options=qo)
+            for name in self._settings.channels
+        }
+        self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+
+        # -- worker, then subscriptions
+        self._worker = threading.Thread(target=self._work, name='tmrp_worker', daemon=True)
+        self._worker.start()
+        in_qos = qos_from_name(v['input_qos'], v['queue_size'])
+        self._sub_depth = self.create_subscription(
+            Image, 'depth/image_rect', self._on_depth, in_qos, qos_overriding_options=qo
+        )
+        self._sub_depth_info = self.create_subscription(
+            CameraInfo, 'depth/camera_info', self._on_depth_info, in_qos, qos_overriding_options=qo
+        )
+        self._sub_rgb_info = self.create_subscription(
+            CameraInfo, 'rgb/camera_info', self._on_rgb_info, in_qos, qos_overriding_options=qo
+        )
+        self._sub_channels = [
+            self.create_subscription(
+                Image, f'{name}/image', lambda m, n=name: self._on_channel(n, m), in_qos, qos_overriding_options=qo
+            )
+            for name in self._settings.channels
+        ]
+        self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
+        self._last_out = time.monotonic()  # the wait for input starts now, not before the kernels were ready
+        self._wait_timer = self.create_timer(WAIT_WARN_S, self._check_waiting)
+        self._diag_last = (time.monotonic(), 0)
+        self.get_logger().info(
+            f'registering {self.resolve_topic_name("depth/image_rect")} into the RGB camera with method '
+            f'{v["method"]}; channels: {list(self._settings.channels) or "none"}'
+        )
+
+    # ------------------------------------------------------------------ parameters
+    def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
+        values = dict(self._settings.values if self._pending_settings is None else self._pending_settings.values)
+        for p in params:
+            if p.name not in values:  # use_sim_time, qos_overrides.*: rclpy's own
+                continue
+            if p.name in RESTART_ONLY and p.value != values.get(p.name):
+                return SetParametersResult(successful=False, reason=f'{p.name} takes effect only at startup')
+            values[p.name] = p.value
+        try:
+            settings = validate(values)
+        except ParameterError as err:
+            return SetParametersResult(successful=False, reason=str(err))
+        with self._lock:
+            self._pending_settings = settings
+        self._compile_in_background(str(settings.values['method']))
+        return SetParametersResult(successful=True)
+
+    def _log_info(self, text: str) -> None:
+        self.get_logger().info(text)
+
+    def _compile_in_background(self, method: str) -> None:
+        """Compile a method's kernels on a thread of its own; the worker keeps serving the last ready method."""
+        with self._lock:
+            if method in self._ready or method in self._compiling:
+                return
+            if not self._background_ok:  # workqueue layer: the worker compiles it on its next frame instead
+                return
+
+            def run() -> None:
+                try:
+                    seconds = warm_up((method,), progress=self._log_info)
+                except Exception as err:  # a compile failure must not take the node down
+                    self.get_logger().error(f'compiling {method} failed: {type(err).__name__}: {err}')
+                    return
+                with self._lock:
+                    self._ready.add(method)
+                    self._compiling.pop(method, None)
+                self.get_logger().info(f'{method} kernels ready in {seconds:.1f} s: switching to {method}')
+
+            thread = threading.Thread(target=run, name=f'tmrp_compile_{method}', daemon=True)
+            self._compiling[method] = thread
+        self.get_logger().info(f'method {method}: compiling its kernels; {self._serving} serves until they are ready')
+        thread.start()
+
+    def _settings_in_use(self, settings: Settings) -> Settings:
+        """The settings a frame runs with: the requested ones, or with the last ready method while one compiles."""
+        method = str(settings.values['method'])
+        with self._lock:
+            ready = method in self._ready
+        if not ready and not self._background_ok:
+            self.get_logger().info(f'method {method}: compiling its kernels on the worker (workqueue threading layer)')
+            warm_up((method,), progress=self._log_info)
+            with self._lock:
+                self._ready.add(method)
+            ready = True
+        if ready:
+            self._serving = method
+            return settings
+        cached = self._effective
+        if cached is not None and cached[0] is settings and cached[1] == self._serving:
+            return cached[2]
+        used = validate({**settings.values, 'method': self._serving})
+        self._effective = (settings, self._serving, used)
+        return used
+
+    # ------------------------------------------------------------------ executor-side callbacks
+    def _has_subscribers(self) -> bool:
+        if self._pub_depth.get_subscription_count() or self._pub_info.get_subscription_count():
+            return True
+        return any(p.get_subscription_count() for p in self._pub_channels.values())
+
+    def _on_depth_info(self, msg: CameraInfo) -> None:
+        with self._lock:
+            self._received['depth_info'] += 1
+            old = self._depth_info
+            if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
+                self._info_generation += 1
+            self._depth_info = msg
+
+    def _on_rgb_info(self, msg: CameraInfo) -> None:
+        with self._lock:
+            self._received['rgb_info'] += 1
+            old = self._rgb_info
+            if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
+                self._info_generation += 1
+            self._rgb_info = msg
+
+    def _on_depth(self, msg: Image) -> None:
+        with self._lock:
+            self._frames_in += 1
+            self._received['depth'] += 1
+        if not self._has_subscribers():
+            return
+        self._offer(_stamp_ns(msg.header.stamp), depth=msg)
+
+    def _on_channel(self, name: str, msg: Image) -> None:
+        with self._lock:
+            self._received[f'channel:{name}'] += 1
+        if not self._has_subscribers():
+            return
+        self._offer(_stamp_ns(msg.header.stamp), channel=(name, msg))
+
+    def _offer(self, stamp: int, depth: Image | None = None, channel: tuple[str, Image] | None = None) -> None:
+        """Match depth and channels by exact stamp; hand complete frames to the worker (latest wins)."""
+        with self._lock:
+            frame = self._pending.get(stamp)
+            if frame is None:
+                frame = _Frame()
+                self._pending[stamp] = frame
+            if depth is not None:
+                frame.depth = depth
+            if channel is not None:
+                frame.channels[channel[0]] = channel[1]
+            if frame.depth is None or len(frame.channels) < len(self._settings.channels):
+                while len(self._pending) > max(2, 2 * self._settings.values['queue_size']):
+                    _, old = self._pending.popitem(last=False)
+                    if old.depth is not None:
+                        self._dropped['incomplete'] += 1
+                return
+            del self._pending[stamp]
+            for older in [s for s in self._pending if s < stamp]:
+                if self._pending.pop(older).depth is not None:
+                    self._dropped['incomplete'] += 1
+            if self._slot is not None:
+                self._dropped['superseded'] += 1
+            self._slot = frame
+            self._wake.notify()
+
+    # ------------------------------------------------------------------ worker
+    def _work(self) -> None:
+        while True:
+            with self._lock:
+                while self._slot is None and not self._stop:
+                    self._wake.wait(0.5)
+                if self._stop:
+                    return
+                frame = self._slot
+                self._slot = None
+                if self._pending_settings is not None:
+                    self._settings = self._pending_settings
+                    self._pending_settings = None
+                    self._reg_key = None  # options may have changed: rebuild on this frame
+                depth_info = self._depth_info
+                rgb_info = self._rgb_info
+                generation = self._info_generation
+                settings = self._settings
+            assert frame is not None
+            assert frame.depth is not None
+            try:
+                self._process(frame, depth_info, rgb_info, generation, settings)
+            except TmrpError as err:
+                reason = (
+                    'encoding'
+                    if isinstance(err, EncodingError)
+                    else 'calibration'
+                    if isinstance(err, CalibrationError)
+                    else 'parameters'
+                    if isinstance(err, ParameterError)
+                    else 'input'
+                    if isinstance(err, InputError)
+                    else 'error'
+                )
+                self._drop(reason, str(err))
+            except Exception as err:
+                self._drop('internal', f'{type(err).__name__}: {err}')
+
+    def _drop(self, reason: str, text: str) -> None:
+        """Count a dropped frame; warn at most once per _WARN_PERIOD_S for each reason (rclpy throttles per call site)."""
+        now = time.monotonic()
+        with self._lock:
+            self._dropped[reason] += 1
+            count = self._dropped[reason]
+            due = now - self._warned_at.get(reason, -float('inf')) >= _WARN_PERIOD_S
+            if due:
+                self._warned_at[reason] = now
+        if due:
+            self.get_logger().warning(f'dropped a frame ({reason}, {count} so far): {text}')
+
+    def _check_waiting(self) -> None:
+        """After WAIT_WARN_S without a registered frame, say which topics the node waits on and what they got."""
+        with self._lock:
+            idle = time.monotonic() - self._last_out
+            received = dict(self._received)
+        if idle < WAIT_WARN_S:
+            return
+        if not self._has_subscribers():
+            self.get_logger().info(
+                f'no subscriber on {self.resolve_topic_name("depth_registered/image_rect")} or the other outputs: '
+                'not registering (it starts when one subscribes)',
+                throttle_duration_sec=60.0,
+            )
+            return
+        v = self._settings.values
+        topics = [('depth', 'depth/image_rect')]
+        if not v['depth_camera_info_url']:
+            topics.append(('depth_info', 'depth/camera_info'))
+        if not v['rgb_camera_info_url']:
+            topics.append(('rgb_info', 'rgb/camera_info'))
+        topics += [(f'channel:{n}', f'{n}/image') for n in self._settings.channels]
+        parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in topics]
+        with self._lock:
+            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._dropped.items()))
+        self.get_logger().warning(
+            f'no frame registered for {idle:.0f} s; waiting on '
+            + ', '.join(parts)
+            + (f'; dropped: {drops}' if drops else '')
+        )
+
+    def _registration_for(
+        self, depth_info: CameraInfo | None, rgb_info: CameraInfo | None, generation: int, settings: Settings
+    ) -> Registration:
+        # camera_infos unchanged, same parameters (the extrinsic may come from TF per frame): reuse
+        key = (generation, settings.extrinsic, tuple(sorted(map(str, settings.values.items()))))
+        if self._registration is not None and self._reg_key == key:
+            return self._registration
+        calibration = settings.values['calibration']
+        if settings.depth_calibration is not None:
+            source = settings.depth_calibration
+        else:
+            assert depth_info is not None
+            # a camera_info may claim any size: refuse absurd ones before a ray table is built for them
+            check_source_size(int(depth_info.height), int(depth_info.width), settings.values['max_source_pixels'])
+            source = CameraModel.from_camera_info(depth_info, calibration)
+        if settings.rgb_calibration is not None:
+            rgb = settings.rgb_calibration
+        else:
+            assert rgb_info is not None
+            rgb = CameraModel.from_camera_info(rgb_info, calibration)
+        target = settings.target_model(rgb)
+        extrinsic = settings.extrinsic
+        options = settings.registration_options
+        built = (source, target, extrinsic, options)
+        if self._registration is not None and self._reg_built == built:
+            self._reg_key = key  # e.g. a camera_info re-sent with another frame_id but the same calibration
+            return self._registration
+        reg = Registration(source, target, extrinsic, **options)
+        self._reg_built = built
+        info = CameraInfo()
+        if settings.rgb_calibration is not None:
+            msgconv.fill_camera_info(info, target)
+        else:
+            msgconv.target_camera_info(info, rgb_info, target, calibration)
+        self._target_info = info
+        self._registration = reg
+        self._reg_key = key
+        self.get_logger().info(
+            f'calibration set: {source.width}x{source.height} -> {target.width}x{target.height}, method {reg.method}'
+        )
+        return reg
+
+    def _extrinsic_from_tf(self, depth_frame: str, rgb_frame: str, settings: Settings) -> Settings:
+        """With use_tf, replace the parameter extrinsic by TF's rgb <- depth transform when it is available."""
+        if self._tf_buffer is None:
+            return settings
+        try:
+            import rclpy.time
+
+            tf = self._tf_buffer.lookup_transform(
+                rgb_frame,
+                depth_frame,
+                rclpy.time.Time(),
+                timeout=rclpy.duration.Duration(seconds=0.05),
+            )
+        except Exception as err:
+            self.get_logger().warning(
+                f'TF lookup failed, using extrinsic.* parameters: {err}', throttle_duration_sec=_WARN_PERIOD_S
+            )
+            return settings
+        tr, q = tf.transform.translation, tf.transform.rotation
+        values = dict(settings.values)
+        values.update(
+            {
+                'extrinsic.translation': [tr.x, tr.y, tr.z],
+                'extrinsic.rotation': [q.x, q.y, q.z, q.w],
+                'extrinsic.rpy': [0.0],
+                'extrinsic.matrix': [0.0],
+                'extrinsic.direction': 'source_to_target',
+            }
+        )
+        return validate(values)
+
+    def _process(
+        self,
+        frame: _Frame,
+        depth_info: CameraInfo | None,
+        rgb_info: CameraInfo | None,
+        generation: int,
+        settings: Settings,
+    ) -> None:
+        t_start = time.perf_counter()
+        depth_msg = frame.depth
+        assert depth_msg is not None
+        settings = self._settings_in_use(settings)
+        need_depth = depth_info is None and settings.depth_calibration is None
+        need_rgb = rgb_info is None and settings.rgb_calibration is None
+        if need_depth or need_rgb:
+            missing = ' and '.join(n for n, m in (('depth', need_depth), ('rgb', need_rgb)) if m)
+            self._drop('no_camera_info', f'no {missing} camera_info received yet')
+            return
+        stamp = _stamp_ns(depth_msg.header.stamp)
+        if stamp < self._last_stamp_ns:
+            self._last_stamp_ns = stamp
+            self._drop('time_backwards', 'depth stamp went backwards (bag loop?); re-syncing from the next frame')
+            return
+        self._last_stamp_ns = stamp
+        rgb_frame = rgb_info.header.frame_id if rgb_info is not None else settings.values['rgb_frame_id']
+        if settings.values['use_tf']:
+            settings = self._extrinsic_from_tf(depth_msg.header.frame_id, rgb_frame, settings)
+        reg = self._registration_for(depth_info, rgb_info, generation, settings)
+        depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
+        channels = {name: msgconv.image_to_array(m) for name, m in frame.channels.items()}
+        for name, arr in channels.items():
+            if arr.ndim != 2:
+                msg = f'channel {name!r} must be single-channel, got encoding {frame.channels[name].encoding}'
+                raise EncodingError(msg)
+        result = reg.register(depth, channels)
+        out_depth = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
+        header = depth_msg.header
+        if settings.values['use_rgb_timestamp'] and rgb_info is not None:
+            header.stamp = rgb_info.header.stamp
+        header.frame_id = rgb_frame
+        img = Image()
+        img.header = header
+        msgconv.fill_image(img, out_depth)
+        info = CameraInfo()
+        assert self._target_info is not None
+        msgconv.copy_camera_info(info, self._target_info)
+        info.header = header
+        self._pub_depth.publish(img)
+        self._pub_info.publish(info)
+        for name, arr in result.channels.items():
+            cmsg = Image()
+            cmsg.header = header
+            enc_in = frame.channels[name].encoding
+            msgconv.fill_image(cmsg, arr, enc_in if enc_in in msgconv.ENCODINGS else None)
+            self._pub_channels[name].publish(cmsg)
+        now_ns = self.get_clock().now().nanoseconds
+        with self._lock:
+            self._frames_out += 1
+            self._process_ms.append(1000.0 * (time.perf_counter() - t_start))
+            self._latency_ms.append((now_ns - _stamp_ns(header.stamp)) / 1e6)
+            self._out_times.append(time.monotonic())
+            self._last_out = time.monotonic()
+
+    # ------------------------------------------------------------------ diagnostics
+    def stats(self) -> dict[str, Any]:
+        """Counters and medians, as published on /diagnostics."""
+        with self._lock:
+            now = time.monotonic()
+            recent = [t for t in self._out_times if now - t < 5.0]
+            rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 and recent[-1] > recent[0] else 0.0
+            return {
+                'frames_in': self._frames_in,
+                'frames_out': self._frames_out,
+                'rate_hz': rate,
+                'latency_ms_median': statistics.median(self._latency_ms) if self._latency_ms else float('nan'),
+                'processing_ms_median': statistics.median(self._process_ms) if self._process_ms else float('nan'),
+                'dropped_total': sum(self._dropped.values()),
+                'dropped': dict(self._dropped),
+            }
+
+    def _publish_diagnostics(self) -> None:
+        s = self.stats()
+        status = DiagnosticStatus()
+        status.name = f'{self.get_fully_qualified_name()}: registration'
+        status.hardware_id = 'tmrp_ros'
+        problems = {k: v for k, v in s['dropped'].items() if k != 'superseded'}
+        if problems:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'dropping frames: ' + ', '.join(f'{k} {v}' for k, v in sorted(problems.items()))
+        elif s['frames_out'] == 0:
+            status.level = DiagnosticStatus.WARN
+            status.message = 'no frame registered yet'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = f'{s["rate_hz"]:.1f} Hz'
+        values = [
+            ('frames_in', s['frames_in']),
+            ('frames_out', s['frames_out']),
+            ('rate_hz', f'{s["rate_hz"]:.2f}'),
+            ('latency_ms_median', f'{s["latency_ms_median"]:.1f}'),
+            ('processing_ms_median', f'{s["processing_ms_median"]:.1f}'),
+            ('dropped_total', s['dropped_total']),
+        ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
+        status.values = [KeyValue(key=k, value=str(val)) for k, val in values]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self._pub_diag.publish(arr)
+
+    def destroy_node(self) -> None:
+        """Stop the worker, then the node (also after a constructor that failed half way)."""
+        lock = getattr(self, '_lock', None)
+        if lock is not None:
+            with lock:
+                self._stop = True
+                self._wake.notify_all()
+            worker = getattr(self, '_worker', None)
+            if worker is not None and worker.is_alive():
+                worker.join(timeout=5.0)
+        super().destroy_node()
+
+
+def usage(executable: str, summary: str, parameters: tuple[Any, ...]) -> str:
+    """--help text of a node executable: what it does, how to pass parameters, each parameter with its default."""
+    lines = [
+        f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... --params-file FILE -r FROM:=TO ...]',
+        '',
+        summary,
+        '',
+        'parameters (default; -p name:=value or --params-file):',
+    ]
+    for p in parameters:
+        choices = f' [{" | ".join(p.choices)}]' if p.choices else ''
+        lines.append(f'  {p.name} (default {p.default!r}){choices}')
+        lines.append(f'      {p.description}')
+    return '\n'.join(lines)
+
+
+def wants_help(args: list[str] | None) -> bool:
+    """True when -h or --help comes before any --ros-args (the arguments that are the program's own)."""
+    argv = list(sys.argv[1:] if args is None else args)
+    own = argv[: argv.index('--ros-args')] if '--ros-args' in argv else argv
+    return any(a in ('-h', '--help') for a in own)
+
+
+def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
+    """
+    Init rclpy, build the node, spin it until Ctrl-C or the context ends, then clean up (Humble-portable form).
+
+    Anything that goes wrong at start-up (bad parameters or ROS arguments, a wrong type) prints one line naming it
+    and exits with status 2, without a traceback.
+    """
+    try:
+        with _stderr_held() as held:
+            rclpy.init(args=args)
+    except Exception as err:  # rcl's own log line about the arguments is dropped: ours says it in one line
+        print(f'{name}: cannot start: {_one_line(err).split(". Error:")[0]}', file=sys.stderr)
+        raise SystemExit(2) from None
+    sys.stderr.write(held.getvalue())
+    node: Node | None = None
+    try:
+        try:
+            node = factory()
+        except (TmrpError, *_rclpy_parameter_errors()) as err:  # type: ignore[misc]
+            print(f'{name}: {_one_line(err)}', file=sys.stderr)
+            raise SystemExit(2) from None
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+@contextlib.contextmanager
+def _stderr_held() -> Iterator[io.StringIO]:
+    """Collect what C code writes to file descriptor 2 while the block runs (the caller decides whether to show it)."""
+    held = io.StringIO()
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile() as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield held
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            held.write(tmp.read().decode('utf-8', 'replace'))
+
+
+def _rclpy_parameter_errors() -> tuple[type[Exception], ...]:
+    """The parameter exceptions of rclpy (a parameter type it refuses before we see the value)."""
+    from rclpy import exceptions
+
+    names = ('ParameterException', 'InvalidParameterTypeException', 'InvalidParameterValueException')
+    return tuple(getattr(exceptions, n) for n in names if hasattr(exceptions, n))
+
+
+def _one_line(err: BaseException) -> str:
+    text = ' '.join(str(err).split())
+    return text or type(err).__name__
+
+
+def main(args: list[str] | None = None) -> None:
+    """Run the node until shutdown (Ctrl-C or the ROS context ending); --help prints its parameters."""
+    if wants_help(args):
+        summary = '\n\n'.join((__doc__ or '').strip().split('\n\n')[:2]).split(': ', 1)[-1]
+        print(usage('tmrp_register_node', summary, PARAMETERS))
+        return
+    configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
+    keep_large_allocations()  # every frame moves image-sized buffers: keep them in the heap (tmrp_ros.process.memory)
+    spin_node(RegisterNode, 'tmrp_register_node', args)
+
+
+if __name__ == '__main__':
+    main()

@@ -37,7 +37,7 @@ def _zbuffer(
         threads,
         band_izbuf,
         np.empty((n_ch, height, width), np.float32),
-        False,
+        np.empty((0, 0), np.uint16),
         out,
     )
     return out

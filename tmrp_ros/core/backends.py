@@ -165,6 +165,9 @@ class _BandBackend(MeshBackend, abc.ABC):
     def _set_up_bands(self) -> None:
         super()._set_up_bands()
         self.zbuf = np.empty((self.threads, self.band_rows, self.opts.target.width), np.float32)
+        # the kernels take a uint16 and a float32 output and fill the one that is not (0, 0): compiled once
+        self._no_mm = np.empty((0, 0), np.uint16)
+        self._no_m = np.empty((0, 0), np.float32)
 
     def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
         """Vertices, then the rasterizer into the depth and channel planes, then the channels in their dtypes."""
@@ -174,7 +177,8 @@ class _BandBackend(MeshBackend, abc.ABC):
         names = list(chans)
         vals = self._channel_stack(chans, names)
         chan_out = self._channel_planes(len(names))
-        self._raster(names, vals, chan_out, depth.dtype == np.uint16, out_depth)
+        mm = depth.dtype == np.uint16
+        self._raster(names, vals, chan_out, out_depth if mm else self._no_mm, self._no_m if mm else out_depth)
         out_chans = {name: _finish_channel(chan_out[c], chans[name].dtype) for c, name in enumerate(names)}
         return RegistrationResult(out_depth, out_chans, n_valid)
 
@@ -184,10 +188,10 @@ class _BandBackend(MeshBackend, abc.ABC):
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],
-        out_mm: bool,
-        out_depth: NDArray[Any],
+        out_mm: NDArray[np.uint16],
+        out_m: NDArray[np.float32],
     ) -> None:
-        """Rasterize the vertex planes into out_depth and chan_out (C, Ht, Wt) float32."""
+        """Rasterize the vertex planes into chan_out (C, Ht, Wt) float32 and out_mm or out_m (the other is (0, 0))."""
 
 
 class ZbufferBackend(_BandBackend):
@@ -198,8 +202,8 @@ class ZbufferBackend(_BandBackend):
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],
-        out_mm: bool,
-        out_depth: NDArray[Any],
+        out_mm: NDArray[np.uint16],
+        out_m: NDArray[np.float32],
     ) -> None:
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
         zbuffer.raster_zbuffer(
@@ -214,7 +218,7 @@ class ZbufferBackend(_BandBackend):
             self.zbuf,
             chan_out,
             out_mm,
-            out_depth,
+            out_m,
         )
 
 
@@ -226,11 +230,11 @@ class SplatBackend(_BandBackend):
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],
-        out_mm: bool,
-        out_depth: NDArray[Any],
+        out_mm: NDArray[np.uint16],
+        out_m: NDArray[np.float32],
     ) -> None:
         splat.raster_splat(
-            self.u, self.v, self.z, vals, self.band_rows, self.threads, self.zbuf, chan_out, out_mm, out_depth
+            self.u, self.v, self.z, vals, self.band_rows, self.threads, self.zbuf, chan_out, out_mm, out_m
         )
 
 

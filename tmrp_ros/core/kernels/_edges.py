@@ -182,9 +182,13 @@ def _bound(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndarray, chan_out: np.ndarray) -> None:
+def _finish_rows(
+    izbuf: np.ndarray, y0: int, y1: int, out_mm: np.ndarray, out_m: np.ndarray, chan_out: np.ndarray
+) -> None:
     """
-    A band's 1/Z rows to output depth rows y0..y1: uint16 mm (0 and > 65535 mm invalid) or float metres (NaN).
+    A band's 1/Z rows to output depth rows y0..y1: out_mm uint16 mm, or out_m float32 m when out_mm is (0, 0).
+
+    uint16: 0 and > 65535 mm invalid; float32: NaN invalid.
 
     izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
     1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. The rows are left cleared (0)
@@ -199,16 +203,16 @@ def _finish_rows(izbuf: np.ndarray, y0: int, y1: int, out_mm: bool, out: np.ndar
     for y in range(y0, y1 + 1):
         uy = np.uint64(y)
         ur = np.uint64(y - y0)
-        if out_mm:
+        if out_mm.shape[0] > 0:
             for x in range(width):
                 ux = np.uint64(x)
                 mm = thousand / izbuf[ur, ux] + half
-                out[uy, ux] = np.uint16(np.int32(mm if (mm >= one) & (mm < top) else np.float32(0.0)))
+                out_mm[uy, ux] = np.uint16(np.int32(mm if (mm >= one) & (mm < top) else np.float32(0.0)))
         else:
             for x in range(width):
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]
-                out[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
+                out_m[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
         if n_ch > 0:
             for x in range(width):
                 ux = np.uint64(x)

@@ -29,8 +29,8 @@ def raster_splat(
     n_threads: int,
     band_izbuf: np.ndarray,
     chan_out: np.ndarray,
-    out_mm: bool,
-    out: np.ndarray,
+    out_mm: np.ndarray,
+    out_m: np.ndarray,
 ) -> None:
     """
     One point per source pixel, rounded to the nearest target pixel, strict z-test (depth_image_proc's register).
@@ -39,7 +39,7 @@ def raster_splat(
     for raster_zbuffer.
     """
     hs, ws = u.shape
-    height, width = out.shape
+    height, width = chan_out.shape[1], chan_out.shape[2]
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
@@ -68,4 +68,4 @@ def raster_splat(
                         izbuf[y - y0, x] = iz
                         for c in range(n_ch):
                             chan_out[c, y, x] = vals[c, j, i]
-        _finish_rows(izbuf, y0, y1, out_mm, out, chan_out)
+        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)

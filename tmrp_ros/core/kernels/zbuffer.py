@@ -348,142 +348,6 @@ def _triangle_corners(j: int, i: int, drop: int) -> tuple[int, int, int, int, in
     return j + (ca >> 1), i + (ca & 1), j + (cb >> 1), i + (cb & 1), j + (cc >> 1), i + (cc & 1)
 
 
-@njit(cache=True, nogil=True)
-def _zbuffer_band(
-    u: np.ndarray,
-    v: np.ndarray,
-    z: np.ndarray,
-    vals: np.ndarray,
-    nearest: np.ndarray,
-    discontinuity_ratio: float,
-    lo: np.ndarray,
-    hi: np.ndarray,
-    y0: int,
-    y1: int,
-    width: int,
-    izbuf: np.ndarray,
-    chan_out: np.ndarray,
-) -> None:
-    """
-    One band of raster_zbuffer: draw every triangle reaching target rows y0..y1 into izbuf (row 0 = y0), channels.
-
-    A function of its own, not the body of raster_zbuffer's parallel loop: numba's parfor passes then see a
-    one-line loop (the kernel compiled in half the time), and it is compiled once for both output dtypes.
-    """
-    hs, ws = u.shape
-    n_ch = vals.shape[0]
-    coef = np.empty((n_ch, 3))
-    t = np.empty((2, _SLOT))
-    ti = np.empty((2, 5), np.int64)
-    rb = np.empty(8 * CELL_ROWS, np.float32)
-    for j in range(hs - 1):
-        for blk in range(lo.shape[1]):
-            if hi[j, blk] < y0 or lo[j, blk] > y1:
-                continue
-            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
-                u0 = u[j, i]
-                u1 = u[j, i + 1]
-                u2 = u[j + 1, i]
-                u3 = u[j + 1, i + 1]
-                v0 = v[j, i]
-                v1 = v[j, i + 1]
-                v2 = v[j + 1, i]
-                v3 = v[j + 1, i + 1]
-                n_valid = 0
-                missing = -1
-                vmin = np.inf
-                vmax = -np.inf
-                if not math.isnan(u0):
-                    n_valid += 1
-                    vmin = min(vmin, v0)
-                    vmax = max(vmax, v0)
-                else:
-                    missing = 0
-                if not math.isnan(u1):
-                    n_valid += 1
-                    vmin = min(vmin, v1)
-                    vmax = max(vmax, v1)
-                else:
-                    missing = 1
-                if not math.isnan(u2):
-                    n_valid += 1
-                    vmin = min(vmin, v2)
-                    vmax = max(vmax, v2)
-                else:
-                    missing = 2
-                if not math.isnan(u3):
-                    n_valid += 1
-                    vmin = min(vmin, v3)
-                    vmax = max(vmax, v3)
-                else:
-                    missing = 3
-                if n_valid < 3 or vmax < y0 or vmin > y1:
-                    continue
-                z0 = z[j, i]
-                z1 = z[j, i + 1]
-                z2 = z[j + 1, i]
-                z3 = z[j + 1, i + 1]
-                if n_valid == 3:
-                    drops = (missing, -1)
-                elif abs(z0 - z3) <= abs(z1 - z2):
-                    drops = (2, 1)
-                else:
-                    drops = (3, 0)
-                n_tri = 0
-                any_steep = False
-                for drop in drops:
-                    if drop < 0:
-                        continue
-                    ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
-                    ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
-                    bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
-                    cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
-                    zmin = min(az, bz, cz)
-                    zmax = max(az, bz, cz)
-                    if zmax - zmin > discontinuity_ratio * zmin:
-                        continue
-                    steep = _steep(az, bz, cz)
-                    any_steep |= steep
-                    # with channels (or a steep triangle) every triangle takes the per-triangle path; depth
-                    # only, it is set up for the cell pass (and dropped here when it draws nothing)
-                    if n_ch > 0 or steep or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
-                        ti[n_tri, 4] = drop
-                        n_tri += 1
-                if n_tri == 0:
-                    continue
-                if n_ch == 0 and width >= CELL_LANES and not any_steep:
-                    cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
-                    cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
-                    cya = min(ti[0, 2], ti[n_tri - 1, 2])
-                    cyb = max(ti[0, 3], ti[n_tri - 1, 3])
-                    if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
-                        _draw_cell_z(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb)
-                        continue
-                for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
-                    ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
-                    _draw_z(
-                        u[ja, ia],
-                        v[ja, ia],
-                        z[ja, ia],
-                        ja * ws + ia,
-                        u[jb, ib],
-                        v[jb, ib],
-                        z[jb, ib],
-                        jb * ws + ib,
-                        u[jc, ic],
-                        v[jc, ic],
-                        z[jc, ic],
-                        jc * ws + ic,
-                        y0,
-                        y1,
-                        izbuf,
-                        vals,
-                        nearest,
-                        coef,
-                        chan_out,
-                    )
-
-
 @njit(cache=True, nogil=True, parallel=True)
 def raster_zbuffer(
     u: np.ndarray,
@@ -496,8 +360,8 @@ def raster_zbuffer(
     n_threads: int,
     band_izbuf: np.ndarray,
     chan_out: np.ndarray,
-    out_mm: bool,
-    out: np.ndarray,
+    out_mm: np.ndarray,
+    out_m: np.ndarray,
 ) -> None:
     """
     Rasterize the source mesh with a z-buffer: every target pixel takes the nearest surface, channels included.
@@ -507,10 +371,13 @@ def raster_zbuffer(
     ``discontinuity_ratio * z_min`` is not drawn (occlusion shadows stay empty). vals (C, Hs, Ws) float32 are the
     channels, nearest (C,) bool their interpolation. Without channels a cell's triangles are drawn together by
     _draw_cell_z (the same pixels and values as _draw_z, in vector passes). Writes chan_out (C, H, W) float32
-    (NaN = empty) and out (H, W) uint16 mm or float32 m. band_izbuf (threads, >= band_rows, W) float32 is per-thread
+    (NaN = empty) and the depth into out_mm (H, W) uint16 mm or out_m (H, W) float32 m, whichever is not (0, 0): two
+    arrays, not one of either dtype, so that the kernel is compiled once (the second dtype cost 23 s). band_izbuf (threads, >= band_rows, W) float32 is per-thread
     scratch for one band's 1/Z (0 = empty): it stays in the core's cache instead of making a trip through memory.
     """
-    height, width = out.shape
+    hs, ws = u.shape
+    height, width = chan_out.shape[1], chan_out.shape[2]
+    n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
@@ -519,5 +386,118 @@ def raster_zbuffer(
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
-        _zbuffer_band(u, v, z, vals, nearest, discontinuity_ratio, lo, hi, y0, y1, width, izbuf, chan_out)
-        _finish_rows(izbuf, y0, y1, out_mm, out, chan_out)
+        coef = np.empty((n_ch, 3))
+        t = np.empty((2, _SLOT))
+        ti = np.empty((2, 5), np.int64)
+        rb = np.empty(8 * CELL_ROWS, np.float32)
+        for j in range(hs - 1):
+            for blk in range(lo.shape[1]):
+                if hi[j, blk] < y0 or lo[j, blk] > y1:
+                    continue
+                for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+                    u0 = u[j, i]
+                    u1 = u[j, i + 1]
+                    u2 = u[j + 1, i]
+                    u3 = u[j + 1, i + 1]
+                    v0 = v[j, i]
+                    v1 = v[j, i + 1]
+                    v2 = v[j + 1, i]
+                    v3 = v[j + 1, i + 1]
+                    n_valid = 0
+                    missing = -1
+                    vmin = np.inf
+                    vmax = -np.inf
+                    if not math.isnan(u0):
+                        n_valid += 1
+                        vmin = min(vmin, v0)
+                        vmax = max(vmax, v0)
+                    else:
+                        missing = 0
+                    if not math.isnan(u1):
+                        n_valid += 1
+                        vmin = min(vmin, v1)
+                        vmax = max(vmax, v1)
+                    else:
+                        missing = 1
+                    if not math.isnan(u2):
+                        n_valid += 1
+                        vmin = min(vmin, v2)
+                        vmax = max(vmax, v2)
+                    else:
+                        missing = 2
+                    if not math.isnan(u3):
+                        n_valid += 1
+                        vmin = min(vmin, v3)
+                        vmax = max(vmax, v3)
+                    else:
+                        missing = 3
+                    if n_valid < 3 or vmax < y0 or vmin > y1:
+                        continue
+                    z0 = z[j, i]
+                    z1 = z[j, i + 1]
+                    z2 = z[j + 1, i]
+                    z3 = z[j + 1, i + 1]
+                    if n_valid == 3:
+                        drops = (missing, -1)
+                    elif abs(z0 - z3) <= abs(z1 - z2):
+                        drops = (2, 1)
+                    else:
+                        drops = (3, 0)
+                    n_tri = 0
+                    any_steep = False
+                    for drop in drops:
+                        if drop < 0:
+                            continue
+                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
+                        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
+                        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
+                        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
+                        zmin = min(az, bz, cz)
+                        zmax = max(az, bz, cz)
+                        if zmax - zmin > discontinuity_ratio * zmin:
+                            continue
+                        steep = _steep(az, bz, cz)
+                        any_steep |= steep
+                        # with channels (or a steep triangle) every triangle takes the per-triangle path; depth
+                        # only, it is set up for the cell pass (and dropped here when it draws nothing)
+                        if (
+                            n_ch > 0
+                            or steep
+                            or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri)
+                        ):
+                            ti[n_tri, 4] = drop
+                            n_tri += 1
+                    if n_tri == 0:
+                        continue
+                    if n_ch == 0 and width >= CELL_LANES and not any_steep:
+                        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
+                        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
+                        cya = min(ti[0, 2], ti[n_tri - 1, 2])
+                        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
+                        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
+                            _draw_cell_z(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb)
+                            continue
+                    for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
+                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
+                        _draw_z(
+                            u[ja, ia],
+                            v[ja, ia],
+                            z[ja, ia],
+                            ja * ws + ia,
+                            u[jb, ib],
+                            v[jb, ib],
+                            z[jb, ib],
+                            jb * ws + ib,
+                            u[jc, ic],
+                            v[jc, ic],
+                            z[jc, ic],
+                            jc * ws + ic,
+                            y0,
+                            y1,
+                            izbuf,
+                            vals,
+                            nearest,
+                            coef,
+                            chan_out,
+                        )
+        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)

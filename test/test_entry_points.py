@@ -126,3 +126,24 @@ def test_help_states_the_defaults_and_choices_the_issue_found_missing() -> None:
     assert "default: the MKV's K4A_COLOR_MODE tag, or 720P for a JSON file" in text
     config = config_path('tmrp_ros.yaml').read_text()
     assert f'({" | ".join(METHODS)})' in config
+
+
+README_MODULES = ['tmrp_ros.node', 'tmrp_ros.synthetic_publisher', 'tmrp_ros.e2e_bench', 'tmrp_ros.bag_bench']
+README_MODULES += ['tmrp_ros.soak', 'tmrp_ros.bench', 'tmrp_ros.bag']
+
+
+@pytest.mark.parametrize('module', README_MODULES)
+def test_the_python_m_paths_the_readme_names_still_run(module: str) -> None:
+    """The modules moved into subpackages; python -m with the old names (and the packages) still works."""
+    out = subprocess.run(
+        [sys.executable, '-m', module, '--help'],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=local_ros_env(),
+    )
+    assert out.returncode == 0, out.stderr
+    assert 'usage:' in out.stdout
+    readme = (ROOT / 'README.md').read_text()
+    assert f'-m {module}' in readme or module == 'tmrp_ros.bag'

@@ -58,6 +58,23 @@ def test_a_bad_start_up_parameter_gets_one_line_and_status_2(
         assert word in lines[0]
 
 
+def _frame_sender(depth: np.ndarray, infos: list[Any], pubs: tuple[Any, Any, Any], start_ns: int) -> Any:
+    """A function that publishes the hand rig's depth frame with both camera_infos, 50 ms later each call."""
+    pub_depth, pub_di, pub_ri = pubs
+    stamps = [start_ns]
+
+    def send() -> None:
+        stamps[0] += 50_000_000
+        msg = _depth_msg(stamps[0], depth)
+        for info in infos:
+            info.header.stamp = msg.header.stamp
+        pub_di.publish(infos[0])
+        pub_ri.publish(infos[1])
+        pub_depth.publish(msg)
+
+    return send
+
+
 def _wait_for_first_output(node: Any, send: Any, outputs: list[Any]) -> None:
     start = time.monotonic()
     while not outputs and time.monotonic() - start < STARTUP_S:
@@ -173,20 +190,11 @@ def test_another_method_compiles_in_the_background_while_the_first_serves(
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
+    depth, infos, pubs, outputs = _hand_rig(ros_node)
     env = ros_env | {'NUMBA_CACHE_DIR': str(tmp_path / 'numba_cache')}  # cold: nothing compiled yet
     log = tmp_path / 'node.log'
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'method:=splat']
-    stamps: list[int] = [60_000_000_000]
-
-    def send() -> None:
-        stamps[0] += 50_000_000
-        msg = _depth_msg(stamps[0], depth)
-        for info in infos:
-            info.header.stamp = msg.header.stamp
-        pub_di.publish(infos[0])
-        pub_ri.publish(infos[1])
-        pub_depth.publish(msg)
+    send = _frame_sender(depth, infos, pubs, 60_000_000_000)
 
     with ros_process('tmrp_ros.ros.node', node_args, env=env, log=log):
         _wait_for_first_output(ros_node, send, outputs)
@@ -229,20 +237,11 @@ def test_a_method_switch_under_numbas_workqueue_layer_does_not_abort(
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
-    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
+    depth, infos, pubs, outputs = _hand_rig(ros_node)
     env = ros_env | {'NUMBA_THREADING_LAYER': 'workqueue'}
     log = tmp_path / 'node.log'
     node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'method:=splat']
-    stamps = [70_000_000_000]
-
-    def send() -> None:
-        stamps[0] += 50_000_000
-        msg = _depth_msg(stamps[0], depth)
-        for info in infos:
-            info.header.stamp = msg.header.stamp
-        pub_di.publish(infos[0])
-        pub_ri.publish(infos[1])
-        pub_depth.publish(msg)
+    send = _frame_sender(depth, infos, pubs, 70_000_000_000)
 
     with ros_process('tmrp_ros.ros.node', node_args, env=env, log=log) as proc:
         _wait_for_first_output(ros_node, send, outputs)

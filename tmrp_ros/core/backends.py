@@ -159,15 +159,18 @@ class MeshBackend(Backend):
         return n_valid
 
 
+#: The z-buffer and splat kernels take a uint16 and a float32 output and fill the one that is not (0, 0): each is
+#: compiled once for both depth dtypes.
+_NO_MM = np.empty((0, 0), np.uint16)
+_NO_M = np.empty((0, 0), np.float32)
+
+
 class _BandBackend(MeshBackend, abc.ABC):
     """The z-buffer and the splat: a per-thread 1/Z band buffer, channels as float32 planes."""
 
     def _set_up_bands(self) -> None:
         super()._set_up_bands()
         self.zbuf = np.empty((self.threads, self.band_rows, self.opts.target.width), np.float32)
-        # the kernels take a uint16 and a float32 output and fill the one that is not (0, 0): compiled once
-        self._no_mm = np.empty((0, 0), np.uint16)
-        self._no_m = np.empty((0, 0), np.float32)
 
     def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
         """Vertices, then the rasterizer into the depth and channel planes, then the channels in their dtypes."""
@@ -178,7 +181,7 @@ class _BandBackend(MeshBackend, abc.ABC):
         vals = self._channel_stack(chans, names)
         chan_out = self._channel_planes(len(names))
         mm = depth.dtype == np.uint16
-        self._raster(names, vals, chan_out, out_depth if mm else self._no_mm, self._no_m if mm else out_depth)
+        self._raster(names, vals, chan_out, out_depth if mm else _NO_MM, _NO_M if mm else out_depth)
         out_chans = {name: _finish_channel(chan_out[c], chans[name].dtype) for c, name in enumerate(names)}
         return RegistrationResult(out_depth, out_chans, n_valid)
 

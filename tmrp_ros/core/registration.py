@@ -291,8 +291,7 @@ def warm_up(
                 for target in (dst, plain):
                     for interp in INTERPOLATIONS:
                         reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
-                        reg.register(depth, used)
-                        reg.register(depth, {})
+                        reg.register(depth, used)  # without channels the kernels take the same types
     return time.monotonic() - t_all
 
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import dataclasses
 import io
 import os
 import statistics
@@ -45,7 +46,7 @@ from tmrp_ros.core.registration import check_source_size
 from tmrp_ros.process.memory import keep_large_allocations
 from tmrp_ros.process.threads import concurrent_launches_safe, configure_threading
 from tmrp_ros.ros import msgconv
-from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, validate
+from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, build_extrinsic, validate
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator
@@ -135,7 +136,6 @@ class RegisterNode(Node):
         self._received: collections.Counter[str] = collections.Counter()  # per input topic key
         self._warned_at: dict[str, float] = {}  # drop reason -> last warning (monotonic)
         self._last_out = time.monotonic()
-        self._effective: tuple[Settings, str, Settings] | None = None  # (requested, method, settings used)
 
         # -- the configured method's kernels, compiled (or loaded from numba's cache) before anything is subscribed;
         # other methods compile on first use (see _on_set_parameters)
@@ -236,6 +236,8 @@ class RegisterNode(Node):
                 try:
                     seconds = warm_up((method,), progress=self._log_info)
                 except Exception as err:  # a compile failure must not take the node down
+                    with self._lock:
+                        self._compiling.pop(method, None)  # a later set of the parameter tries again
                     self.get_logger().error(f'compiling {method} failed: {type(err).__name__}: {err}')
                     return
                 with self._lock:
@@ -262,12 +264,8 @@ class RegisterNode(Node):
         if ready:
             self._serving = method
             return settings
-        cached = self._effective
-        if cached is not None and cached[0] is settings and cached[1] == self._serving:
-            return cached[2]
-        used = validate({**settings.values, 'method': self._serving})
-        self._effective = (settings, self._serving, used)
-        return used
+        # validated already: only the method differs (no second read of the calibration files)
+        return dataclasses.replace(settings, values={**settings.values, 'method': self._serving})
 
     # ------------------------------------------------------------------ executor-side callbacks
     def _has_subscribers(self) -> bool:
@@ -483,7 +481,8 @@ class RegisterNode(Node):
                 'extrinsic.direction': 'source_to_target',
             }
         )
-        return validate(values)
+        # per frame: only the extrinsic changes, so no full validation (which reads the calibration files again)
+        return dataclasses.replace(settings, values=values, extrinsic=build_extrinsic(values))
 
     def _process(
         self,

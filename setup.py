@@ -33,6 +33,8 @@ setup(
         ],
         'bag': ['rosbags>=0.11'],
         'k4a': ['av>=12'],
+        # librealsense's align as a peer in the bench and the agreement test (its wheel needs libusb-1.0)
+        'peers': ['pyrealsense2>=2.55'],
         'test': ['pytest>=8', 'mypy>=1.10', 'ruff>=0.6'],
     },
     zip_safe=True,

@@ -52,6 +52,31 @@
     use_tf: false
     # Seconds between /diagnostics messages.
     diagnostics_period: 1.0
+    # How image inputs arrive (image_transport): raw, or compressed (depth subscribes <topic>/compressedDepth,
+    # channels and the RGB image <topic>/compressed). (raw | compressed)
+    image_transport: 'raw'
+    # Transport of depth/image_rect only: '' (image_transport), raw or compressed (compressedDepth, PNG or RVL).
+    depth_image_transport: ''
+    # Transport per entry of channels: raw, compressed (PNG/JPEG) or compressedDepth; [''] means image_transport.
+    channel_image_transport: ['']
+    # Transport of rgb/image_rect_color (for points): '' (image_transport), raw or compressed.
+    rgb_image_transport: ''
+    compressed_depth:
+      # Codec of depth_registered/image_rect/compressedDepth (published, lazily, beside the raw output). (png | rvl)
+      format: 'png'
+      # PNG compression level, 0-9 (compressedDepth output).
+      png_level: 3
+      # compressedDepth output: 16UC1 values above it (metres) become 0, 32FC1 ones at or above it invalid.
+      depth_max: 10.0
+      # compressedDepth output of 32FC1: the depth (m) at which the inverse-depth step is 1 m.
+      depth_quantization: 100.0
+    # Subscribe rgb/image_rect_color and publish depth_registered/points (PointCloud2 x, y, z, rgb in the RGB
+    # optical frame, as depth_image_proc point_cloud_xyzrgb), lazily.
+    publish_points: false
+    # points: height x width with NaN where invalid, or one row of valid points.
+    points_organized: true
+    # points: seconds between the depth stamp and the nearest RGB image stamp still matched (0: exact only).
+    rgb_max_offset: 0.02
     extrinsic:
       # Translation of the extrinsic, metres.
       translation: [0.0, 0.0, 0.0]

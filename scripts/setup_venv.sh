@@ -12,6 +12,9 @@ stamp="$VENV/.tmrp_installed"
 if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
   "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,test]'
+  # optional: librealsense's rs.align as a peer (bench column, agreement test); skipped where no wheel exists
+  "$VENV/bin/python" -m pip install -q 'pyrealsense2>=2.55' \
+    || echo "setup: pyrealsense2 is not installable here; the rs.align comparisons will be skipped" >&2
   # every kernel into numba's cache now, so that the first node start is warm (tmrp_ros/tools/precompile.py)
   "$VENV/bin/python" -m tmrp_ros.tools.precompile
   touch "$stamp"

@@ -71,7 +71,7 @@ def test_info_finds_the_depth_pair(tmp_path: Path) -> None:
     write_synthetic_bag(src, frames=2)
     text = info(src)
     assert '/cam/depth/image_rect' in text
-    assert 'depth /cam/depth/image_rect + /cam/depth/camera_info' in text
+    assert 'depth /cam/depth/image_rect (raw) + /cam/depth/camera_info' in text
     assert '/cam/rgb/camera_info' in text
 
 

@@ -15,16 +15,22 @@ import numpy as np
 import tmrp_ros.core as core
 import tmrp_ros.core.synthetic as syn
 import tmrp_ros.ros.msgconv
+import tmrp_ros.ros.compressed as compressed
+import tmrp_ros.ros.points as points
 source, target, t = syn.camera_pair((40, 36), (160, 90))
 frame = syn.render_frame(source)
 out = core.Registration(source, target, t).register(frame.depth_mm).depth
 assert out.shape == (90, 160) and (out > 0).any()
+fmt, data = compressed.encode_compressed_depth(out, compressed.CompressedDepthConfig(format='rvl'))
+assert (compressed.decode_compressed_depth(fmt, data)[0] == out).all()
+assert points.PointCloudBuilder(target).build(out, None).width == 160
 print('ok')
 """
 
 
 def test_core_and_msgconv_run_without_ros() -> None:
-    """tmrp_ros.core and tmrp_ros.ros.msgconv never import rclpy, message packages or rosbags."""
+    """tmrp_ros.core and the ROS-free pieces of tmrp_ros.ros (msgconv, compressed, rvl, points) never import rclpy,
+    message packages or rosbags."""
     out = subprocess.run([sys.executable, '-c', PROBE], capture_output=True, text=True, check=False, timeout=300)
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith('ok')

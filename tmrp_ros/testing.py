@@ -6,6 +6,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
+
 from tmrp_ros.bag import messages as bagmsg
 from tmrp_ros.core import synthetic
 
@@ -13,7 +15,7 @@ if TYPE_CHECKING:
     from pathlib import Path
 
 
-__all__ = ['write_synthetic_bag']
+__all__ = ['read_bag', 'write_synthetic_bag']
 
 NS = '/cam'
 
@@ -27,15 +29,22 @@ def write_synthetic_bag(
     target_size: tuple[int, int] = (320, 180),
     with_ir: bool = True,
     info_delay_ns: int = 0,
+    depth_transport: str = 'raw',
+    ir_transport: str = 'raw',
+    with_rgb: bool = False,
 ) -> list[synthetic.SyntheticFrame]:
     """
     Write ``frames`` synthetic frames under /cam (depth/image_rect 16UC1, depth/camera_info, rgb/camera_info, ir/image).
 
     storage: ``sqlite3`` or ``mcap`` (ROS 2 bag folder at path) or ``ros1`` (a .bag file at path). Stamps are
     1 s + k * 0.1 s, message log times equal to the stamps, except that the camera_infos are logged info_delay_ns
-    later (a driver that publishes the image before its camera_info). Returns the frames written.
+    later (a driver that publishes the image before its camera_info). depth_transport: ``raw``, or ``png`` / ``rvl``
+    for image_transport's ``depth/image_rect/compressedDepth``; ir_transport: ``raw`` or ``png`` (``ir/image/compressed``);
+    with_rgb: also ``rgb/image_rect_color`` (rgb8, a colour gradient in the target raster). Returns the frames written.
     """
     from rosbags.typesys import Stores, get_typestore
+
+    from tmrp_ros.ros.compressed import CompressedDepthConfig, encode_compressed, encode_compressed_depth
 
     source, target, _ = synthetic.camera_pair(source_size, target_size, distorted=False)
     rendered = [synthetic.render_frame(source, t=0.1 * k) for k in range(frames)]
@@ -55,6 +64,25 @@ def write_synthetic_bag(
     }
     if not with_ir:
         del topics['ir']
+    if depth_transport != 'raw':
+        topics['depth'] += '/compressedDepth'
+        types_['depth'] = 'sensor_msgs/msg/CompressedImage'
+    if ir_transport != 'raw':
+        topics['ir'] += '/compressed'
+        types_['ir'] = 'sensor_msgs/msg/CompressedImage'
+    if with_rgb:
+        topics['rgb'] = f'{NS}/rgb/image_rect_color'
+        types_['rgb'] = 'sensor_msgs/msg/Image'
+        gy, gx = np.mgrid[0 : target.height, 0 : target.width]
+        colour = np.stack(
+            [gx * 255 // max(1, target.width - 1), gy * 255 // max(1, target.height - 1), 0 * gx + 77], -1
+        )
+        rgb_image = colour.astype(np.uint8)
+
+    def compressed(hdr: Any, fmt_data: tuple[str, bytes]) -> Any:
+        fmt, data = fmt_data
+        return ts.types['sensor_msgs/msg/CompressedImage'](header=hdr, format=fmt, data=np.frombuffer(data, np.uint8))
+
     if ros1:
         from rosbags.rosbag1 import Writer as Writer1
 
@@ -78,7 +106,27 @@ def write_synthetic_bag(
                 'ir': bagmsg.image(ts, dh, frame.ir, 'mono16'),
                 'depth': bagmsg.image(ts, dh, frame.depth_mm, '16UC1'),
             }
+            if depth_transport != 'raw':
+                config = CompressedDepthConfig(format=depth_transport)  # type: ignore[arg-type]
+                msgs['depth'] = compressed(dh, encode_compressed_depth(frame.depth_mm, config))
+            if ir_transport != 'raw':
+                msgs['ir'] = compressed(dh, encode_compressed(frame.ir, 'mono16', 'png'))
+            if with_rgb:
+                msgs['rgb'] = bagmsg.image(ts, rh, rgb_image, 'rgb8')
             for key in sorted(topics, key=lambda k: k.endswith('info')):  # images first, then the infos
                 delay = info_delay_ns if key.endswith('info') else 0
                 writer.write(conns[key], stamp + delay, serialize(msgs[key], types_[key]))
     return rendered
+
+
+def read_bag(path: Path) -> dict[str, dict[int, Any]]:
+    """Every message of a bag, deserialized: topic -> header stamp (ns) -> message (the last one per stamp)."""
+    from rosbags.highlevel import AnyReader
+
+    out: dict[str, dict[int, Any]] = {}
+    with AnyReader([path]) as reader:
+        for conn, _, raw in reader.messages():
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+            stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+            out.setdefault(conn.topic, {})[stamp] = msg
+    return out

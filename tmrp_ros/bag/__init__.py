@@ -23,7 +23,8 @@ from __future__ import annotations
 
 from tmrp_ros.bag.cli import main
 from tmrp_ros.bag.play import play
-from tmrp_ros.bag.reader import BagError, UsageError, info
+from tmrp_ros.bag.reader import BagError, UsageError
 from tmrp_ros.bag.register import Summary, register_bag
+from tmrp_ros.bag.topics import info
 
 __all__ = ['BagError', 'Summary', 'UsageError', 'info', 'main', 'play', 'register_bag']

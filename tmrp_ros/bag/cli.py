@@ -1,6 +1,11 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""The command line of ``tmrp_bag`` (``info``, ``register``, ``play``)."""
+"""
+The command line of ``tmrp_bag`` (``info``, ``register``, ``play``).
+
+Bags: ROS 2 (sqlite3, mcap) and ROS 1, raw or image_transport's compressed image topics, and librealsense's own
+recordings (rs-record, the RealSense viewer), read with no options.
+"""
 
 from __future__ import annotations
 
@@ -12,8 +17,9 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tmrp_ros.bag.play import play
-from tmrp_ros.bag.reader import UsageError, info
+from tmrp_ros.bag.reader import UsageError
 from tmrp_ros.bag.register import register_bag
+from tmrp_ros.bag.topics import info
 from tmrp_ros.core import TmrpError
 from tmrp_ros.process.cli import ArgumentParser
 from tmrp_ros.process.memory import keep_large_allocations
@@ -67,6 +73,16 @@ def main(argv: list[str] | None = None) -> int:
         metavar='NAME=TOPIC',
         help='e.g. ir=/cam/ir',
     )
+    p_reg.add_argument('--rgb-topic', help='RGB image for --points (raw or /compressed)')
+    p_reg.add_argument(
+        '--output-transport',
+        default='raw',
+        choices=('raw', 'compressedDepth'),
+        help='registered depth as sensor_msgs/Image, or compressedDepth (png or rvl: -p compressed_depth.format:=rvl)',
+    )
+    p_reg.add_argument(
+        '--points', action='store_true', help='also write depth_registered/points (PointCloud2 x, y, z, rgb)'
+    )
     p_reg.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
     p_reg.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
     p_reg.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
@@ -98,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
                     'depth': args.depth_topic,
                     'depth_info': args.depth_info_topic,
                     'rgb_info': args.rgb_info_topic,
+                    'rgb_image': args.rgb_topic,
                     'channel_topics': chan_topics,
                 },
                 depth_calib=args.depth_calib,
@@ -108,6 +125,8 @@ def main(argv: list[str] | None = None) -> int:
                 end_s=args.end,
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
+                output_transport=args.output_transport,
+                points=args.points,
             )
             print(summary.text())
         else:

@@ -1,6 +1,6 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""Opening bags with rosbags, the bag tool's errors, and ``tmrp_bag info``."""
+"""Opening bags with rosbags, the bag tool's errors and the message type names."""
 
 from __future__ import annotations
 
@@ -14,10 +14,11 @@ if TYPE_CHECKING:
     from collections.abc import Iterator
     from pathlib import Path
 
-__all__ = ['IMAGE', 'INFO', 'BagError', 'UsageError', 'info']
+__all__ = ['COMPRESSED', 'IMAGE', 'INFO', 'BagError', 'UsageError']
 
 
 IMAGE = 'sensor_msgs/msg/Image'
+COMPRESSED = 'sensor_msgs/msg/CompressedImage'
 INFO = 'sensor_msgs/msg/CameraInfo'
 
 
@@ -74,28 +75,3 @@ def _open_reader(path: Path) -> Iterator[Any]:
         yield reader
     finally:
         reader.close()
-
-
-# ---------------------------------------------------------------------------------------------------------- info
-def info(path: Path) -> str:
-    """Human-readable summary of a bag."""
-    with _open_reader(path) as reader:
-        lines = [f'bag: {path}', f'duration: {(reader.duration or 0) / 1e9:.3f} s, messages: {reader.message_count}']
-        conns = sorted(reader.connections, key=lambda c: c.topic)
-        width = max((len(c.topic) for c in conns), default=10)
-        for c in conns:
-            lines.append(f'  {c.topic:<{width}}  {c.msgtype:<32} {c.msgcount:>7}')
-        topics = {c.topic: c.msgtype for c in conns}
-        pairs = []
-        for topic, msgtype in topics.items():
-            if msgtype == IMAGE and 'depth' in topic and 'registered' not in topic:
-                ns = topic.rsplit('/', 1)[0]
-                info_topic = f'{ns}/camera_info'
-                if topics.get(info_topic) == INFO:
-                    pairs.append(f'  depth {topic} + {info_topic}')
-        rgb_infos = [t for t, m in topics.items() if m == INFO and ('rgb' in t or 'color' in t)]
-        lines.append('depth + camera_info pairs:' if pairs else 'no depth + camera_info pair found')
-        lines += pairs
-        if rgb_infos:
-            lines.append('target camera_infos: ' + ', '.join(rgb_infos))
-        return '\n'.join(lines)

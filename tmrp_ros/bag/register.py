@@ -20,16 +20,23 @@ import types
 from typing import TYPE_CHECKING, Any
 
 from tmrp_ros.bag import messages as bagmsg
-from tmrp_ros.bag.reader import IMAGE, INFO, BagError, UsageError, _info_view, _open_reader, _stamp_ns
-from tmrp_ros.core import CameraModel, Registration, TmrpError
+from tmrp_ros.bag import realsense as rsbag
+from tmrp_ros.bag.reader import COMPRESSED, IMAGE, INFO, BagError, UsageError, _info_view, _open_reader, _stamp_ns
+from tmrp_ros.bag.topics import Topics, pick_topics
+from tmrp_ros.bag.workers import Registrar, Sink
+from tmrp_ros.core import CameraModel, TmrpError
 from tmrp_ros.ros import msgconv
-from tmrp_ros.ros.params import validate
+from tmrp_ros.ros.compressed import CompressedDepthConfig, encode_compressed_depth, message_to_array
+from tmrp_ros.ros.params import Settings, validate
+from tmrp_ros.ros.points import POINT_FIELDS, PointCloudBuilder
 
 if TYPE_CHECKING:
-    from collections.abc import Sequence
     from pathlib import Path
 
-__all__ = ['Summary', 'Topics', 'register_bag']
+__all__ = ['OUTPUT_TRANSPORTS', 'Summary', 'Topics', 'register_bag']
+
+OUTPUT_TRANSPORTS = ('raw', 'compressedDepth')
+POINTS = 'sensor_msgs/msg/PointCloud2'
 
 
 @dataclasses.dataclass
@@ -41,6 +48,9 @@ class Summary:
     dropped: collections.Counter[str] = dataclasses.field(default_factory=collections.Counter)
     undecodable: list[str] = dataclasses.field(default_factory=list)
     seconds: float = 0.0
+    #: clouds written (--points), and frames whose cloud was skipped for want of an RGB image near their stamp
+    points_out: int = 0
+    points_without_rgb: int = 0
 
     def text(self) -> str:
         """One paragraph for the terminal."""
@@ -48,6 +58,11 @@ class Summary:
             f'frames in {self.frames_in}, out {self.frames_out}, in {self.seconds:.1f} s '
             f'({self.frames_out / max(self.seconds, 1e-9):.1f} frames/s)'
         ]
+        if self.points_out or self.points_without_rgb:
+            parts.append(
+                f'points: {self.points_out} clouds; {self.points_without_rgb} frames had no RGB image within '
+                'rgb_max_offset'
+            )
         if self.dropped:
             parts.append('dropped: ' + ', '.join(f'{k} {v}' for k, v in sorted(self.dropped.items())))
         for item in self.undecodable[:10]:
@@ -55,54 +70,6 @@ class Summary:
         if len(self.undecodable) > 10:
             parts.append(f'... and {len(self.undecodable) - 10} more undecodable messages')
         return '\n'.join(parts)
-
-
-@dataclasses.dataclass(frozen=True)
-class Topics:
-    """Input topics of a register run (absolute names)."""
-
-    depth: str
-    depth_info: str | None
-    rgb_info: str | None
-    channels: dict[str, str]
-
-
-def _pick_topics(reader: Any, args_topics: dict[str, str | None], channels: Sequence[str]) -> Topics:
-    topics = {c.topic: c.msgtype for c in reader.connections}
-    depth = args_topics.get('depth')
-    if depth is None:
-        cands = [
-            t
-            for t, m in topics.items()
-            if m == IMAGE and t.endswith(('depth/image_rect', 'depth/image_raw', 'depth/image'))
-        ]
-        if len(cands) != 1:
-            msg = f'cannot tell the depth topic ({cands or "none found"}); give --depth-topic'
-            raise BagError(msg)
-        depth = cands[0]
-    if topics.get(depth) != IMAGE:
-        msg = f'depth topic {depth} is not a sensor_msgs/msg/Image topic of this bag'
-        raise BagError(msg)
-    ns = depth.rsplit('/', 2)[0]
-    depth_info = args_topics.get('depth_info') or f'{depth.rsplit("/", 1)[0]}/camera_info'
-    rgb_info = args_topics.get('rgb_info')
-    if rgb_info is None:
-        for cand in (f'{ns}/rgb/camera_info', f'{ns}/color/camera_info', f'{ns}/rgb/image_rect_color/camera_info'):
-            if topics.get(cand) == INFO:
-                rgb_info = cand
-                break
-    chans = {name: f'{ns}/{name}/image' for name in channels}
-    chans.update({k: v for k, v in (args_topics.get('channel_topics') or {}).items() if k in chans})  # type: ignore[union-attr]
-    for name, topic in chans.items():
-        if topics.get(topic) != IMAGE:
-            msg = f'channel {name!r}: topic {topic} is not an Image topic of this bag'
-            raise BagError(msg)
-    return Topics(
-        depth=depth,
-        depth_info=depth_info if topics.get(depth_info) == INFO else None,
-        rgb_info=rgb_info if rgb_info and topics.get(rgb_info) == INFO else None,
-        channels=chans,
-    )
 
 
 class _Progress:
@@ -143,6 +110,8 @@ def register_bag(
     end_s: float | None = None,
     overwrite: bool = False,
     progress: bool = False,
+    output_transport: str = 'raw',
+    points: bool = False,
 ) -> Summary:
     """
     Register a bag's depth frames (and channels) into the target camera; write the result as a ROS 2 bag.
@@ -151,8 +120,9 @@ def register_bag(
         src: the input bag (ROS 2 folder or file, or ROS 1 .bag).
         dst: the output ROS 2 bag folder; refused if it exists unless overwrite.
         values: node parameter values (missing ones take the defaults).
-        topics: ``depth``, ``depth_info``, ``rgb_info`` (absolute names; guessed when absent) and
-            ``channel_topics`` (name -> topic).
+        topics: ``depth``, ``depth_info``, ``rgb_info``, ``rgb_image`` (absolute names; guessed when absent) and
+            ``channel_topics`` (name -> topic). Image topics may be raw or image_transport's compressed ones; a bag
+            in librealsense's layout needs none of them.
         depth_calib: camera_calibration YAML for the depth camera instead of the bag's camera_info.
         rgb_calib: the same for the target camera.
         storage: ``sqlite3`` or ``mcap``.
@@ -161,6 +131,10 @@ def register_bag(
         end_s: stop at bag start + this many seconds.
         overwrite: replace an existing output.
         progress: print a progress bar on stderr.
+        output_transport: ``raw`` (sensor_msgs/Image) or ``compressedDepth`` (the ``compressed_depth.*``
+            parameters: PNG or RVL) for the registered depth.
+        points: also write ``<ns>/depth_registered/points`` (PointCloud2 x, y, z, rgb) from the RGB image nearest
+            each depth stamp within ``rgb_max_offset``.
 
     Raises:
         BagError: unreadable input, unknown topics, an existing output, a truncated or corrupted bag.
@@ -181,6 +155,9 @@ def register_bag(
     if start_s is not None and end_s is not None and not end_s > start_s:
         msg = f'--end ({end_s} s) must be after --start ({start_s} s): nothing would be registered'
         raise UsageError(msg)
+    if output_transport not in OUTPUT_TRANSPORTS:
+        msg = f'--output-transport must be one of {", ".join(OUTPUT_TRANSPORTS)}, got {output_transport!r}'
+        raise UsageError(msg)
     if storage not in ('sqlite3', 'mcap'):
         msg = f"storage must be 'sqlite3' or 'mcap', got {storage!r}"
         raise BagError(msg)
@@ -198,16 +175,19 @@ def register_bag(
     t_start = time.monotonic()
     try:
         with _open_reader(src) as reader:
-            picked = _pick_topics(reader, topics or {}, settings.channels)
+            picked = pick_topics(reader, topics or {}, settings.channels, points=points)
+            units_m: float | None = None
+            if picked.realsense:
+                settings, units_m = _realsense_prelude(reader, picked, settings, values)
             if fixed_source is None and picked.depth_info is None:
                 msg = f'no camera_info for {picked.depth} in the bag; give --depth-calib'
                 raise BagError(msg)
             if fixed_target is None and picked.rgb_info is None:
                 msg = 'no target (rgb) camera_info in the bag; give --rgb-info-topic or --rgb-calib'
                 raise BagError(msg)
-            ns = picked.depth.rsplit('/', 2)[0]
+            ns = picked.namespace
             plugin = StoragePlugin.MCAP if storage == 'mcap' else StoragePlugin.SQLITE3
-            sink = _Sink()
+            sink = Sink()
             try:
                 writer = sink.call(lambda: Writer(tmp, version=9, storage_plugin=plugin))
                 sink.call(writer.open)
@@ -217,9 +197,18 @@ def register_bag(
                         lambda: writer.add_connection(topic, msgtype, typestore=ts, offered_qos_profiles=qos)
                     )
 
-                out_depth = add(f'{ns}/depth_registered/image_rect', IMAGE)
-                out_info = add(f'{ns}/depth_registered/camera_info', INFO)
-                out_chan = {name: add(f'{ns}/{name}_registered/image', IMAGE) for name in picked.channels}
+                compressed = output_transport == 'compressedDepth'
+                outputs = _Outputs(
+                    depth=add(
+                        f'{ns}/depth_registered/image_rect' + ('/compressedDepth' if compressed else ''),
+                        COMPRESSED if compressed else IMAGE,
+                    ),
+                    info=add(f'{ns}/depth_registered/camera_info', INFO),
+                    channels={name: add(f'{ns}/{name}_registered/image', IMAGE) for name in picked.channels},
+                    points=add(f'{ns}/depth_registered/points', POINTS) if points else None,
+                    compressed=CompressedDepthConfig(**settings.compressed_depth_options) if compressed else None,
+                    units_m=units_m,
+                )
                 copies: dict[int, Any] = {}
                 if copy_inputs:
                     for c in reader.connections:
@@ -234,9 +223,7 @@ def register_bag(
                     picked,
                     fixed_source,
                     fixed_target,
-                    out_depth,
-                    out_info,
-                    out_chan,
+                    outputs,
                     copies,
                     start_s,
                     end_s,
@@ -257,127 +244,16 @@ def register_bag(
     return summary
 
 
-class _Registrar:
-    """
-    Registers frames on two threads, one core each (numba releases the GIL), in submission order of the futures.
-
-    Each thread keeps its own Registration per calibration (their buffers are per object), so two frames are
-    registered at once while the writer thread encodes and stores earlier ones.
-    """
-
-    def __init__(self, workers: int = 2) -> None:
-        import concurrent.futures
-        import threading
-
-        import numba
-
-        from tmrp_ros.process.threads import concurrent_launches_safe
-
-        if not concurrent_launches_safe():  # numba's workqueue layer: one registration thread only
-            workers = 1
-        self._local = threading.local()
-        self._pool = concurrent.futures.ThreadPoolExecutor(
-            max_workers=workers, thread_name_prefix='tmrp_bag_register', initializer=lambda: numba.set_num_threads(1)
-        )
-
-    def _register(self, source: CameraModel, target: CameraModel, settings: Any, depth: Any, chans: Any) -> Any:
-        key = (source, target, settings.extrinsic, tuple(sorted(map(str, settings.registration_options.items()))))
-        cache = getattr(self._local, 'regs', None)
-        if cache is None or cache[0] != key:
-            cache = (key, Registration(source, target, settings.extrinsic, **settings.registration_options))
-            self._local.regs = cache
-        return cache[1].register(depth, chans)
-
-    def submit(self, source: CameraModel, target: CameraModel, settings: Any, depth: Any, chans: Any) -> Any:
-        """A future of the RegistrationResult."""
-        return self._pool.submit(self._register, source, target, settings, depth, chans)
-
-    def close(self) -> None:
-        """Wait for the workers."""
-        self._pool.shutdown(wait=True)
-
-
-class _Sink:
-    """
-    Serializes and writes on a thread of its own.
-
-    Registration (numba, both cores, GIL released) then overlaps with CDR encoding and storage writes. Jobs run in
-    submission order; the first failure is raised by close() (or by the next submit).
-    """
-
-    def __init__(self) -> None:
-        import queue
-        import threading
-
-        self._jobs: queue.Queue[Any] = queue.Queue(maxsize=3)
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._loop, name='tmrp_bag_writer', daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while True:
-            job = self._jobs.get()
-            if job is None:
-                return
-            if self._error is None or getattr(job, 'sync', False):
-                try:
-                    job()
-                except BaseException as err:
-                    self._error = err
-
-    def call(self, fn: Any) -> Any:
-        """Run fn on the writer thread and return its result (SQLite objects live on the thread that made them)."""
-        import threading
-
-        done = threading.Event()
-        box: dict[str, Any] = {}
-
-        def job() -> None:
-            try:
-                box['value'] = fn()
-            except BaseException as err:
-                box['error'] = err
-            finally:
-                done.set()
-
-        job.sync = True  # type: ignore[attr-defined]
-        self._jobs.put(job)
-        done.wait()
-        if 'error' in box:
-            raise box['error']
-        return box['value']
-
-    def submit(self, job: Any) -> None:
-        """Queue a job (blocks while three are waiting)."""
-        if self._error is not None:
-            self._raise()
-        self._jobs.put(job)
-
-    def _raise(self) -> None:
-        err = self._error
-        msg = f'writing the output failed: {type(err).__name__}: {err}'
-        raise BagError(msg) from err
-
-    def close(self) -> None:
-        """Finish every queued job; raise the first failure."""
-        self._jobs.put(None)
-        self._thread.join()
-        if self._error is not None:
-            self._raise()
-
-
 def _run(
     reader: Any,
-    sink: _Sink,
+    sink: Sink,
     writer: Any,
     ts: Any,
     settings: Any,
     picked: Topics,
     fixed_source: CameraModel | None,
     fixed_target: CameraModel | None,
-    out_depth: Any,
-    out_info: Any,
-    out_chan: dict[str, Any],
+    out: _Outputs,
     copies: dict[int, Any],
     start_s: float | None,
     end_s: float | None,
@@ -389,6 +265,8 @@ def _run(
         want.add(picked.depth_info)
     if picked.rgb_info:
         want.add(picked.rgb_info)
+    if picked.rgb_image:
+        want.add(picked.rgb_image)
     conns = [c for c in reader.connections if c.topic in want or c.id in copies]
     t0 = reader.start_time
     lo = t0 + int((start_s or 0) * 1e9) if start_s is not None else None
@@ -399,27 +277,42 @@ def _run(
     pending: collections.OrderedDict[int, dict[str, Any]] = collections.OrderedDict()
     reg_key: tuple[Any, ...] | None = None
     target_info: Any = None
-    registrar = _Registrar()
+    registrar = Registrar()
     inflight: collections.deque[tuple[Any, ...]] = collections.deque()
+    # RGB images seen so far (stamp, message), for --points: frames are written two behind the reading position,
+    # so an RGB image logged just after its depth frame is still found
+    rgb_seen: collections.deque[tuple[int, Any]] = collections.deque(maxlen=4 * max(1, settings.values['queue_size']))
+    clouds: dict[CameraModel, PointCloudBuilder] = {}
 
     def _drain_one() -> None:
-        future, hdr, log_time, info, encodings, timestamp = inflight.popleft()
+        future, hdr, log_time, info, encodings, timestamp, depth_stamp, target = inflight.popleft()
         try:
             result = future.result()
         except TmrpError as err:
             summary.dropped[type(err).__name__] += 1
             return
+        rgb = _nearest_rgb(rgb_seen, depth_stamp, settings) if out.points is not None else None
+        if out.points is not None and rgb is None:
+            summary.points_without_rgb += 1
 
         def write_frame() -> None:
             out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
-            writer.write(out_depth, log_time, ts.serialize_cdr(bagmsg.image(ts, hdr, out_arr), IMAGE))
-            writer.write(out_info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
+            writer.write(out.depth, log_time, _depth_message(ts, hdr, out_arr, out.compressed))
+            writer.write(out.info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
             for name, arr in result.channels.items():
                 enc = encodings[name]
                 img = bagmsg.image(ts, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
-                writer.write(out_chan[name], log_time, ts.serialize_cdr(img, IMAGE))
+                writer.write(out.channels[name], log_time, ts.serialize_cdr(img, IMAGE))
+            if rgb is not None:
+                builder = clouds.get(target)
+                if builder is None:
+                    builder = clouds[target] = PointCloudBuilder(target)
+                cloud = builder.build(result.depth, rgb[0], rgb[1], organized=settings.values['points_organized'])
+                writer.write(out.points, log_time, _points_message(ts, hdr, cloud))
 
         sink.submit(write_frame)
+        if rgb is not None:
+            summary.points_out += 1
         summary.frames_out += 1
         bar.update(timestamp, summary.frames_out)
 
@@ -450,18 +343,25 @@ def _run(
             if reg_key != key:
                 reg_key = key
                 target_info = _target_info(ts, rgb_msg, target, settings.values['calibration'])
-            depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
-            chans = {n: msgconv.image_to_array(m) for n, m in entry.items()}
+            limit = settings.values['max_source_pixels']
+            allowed = (*msgconv.DEPTH_ENCODINGS, 'mono16') if picked.realsense else None
+            depth, _ = message_to_array(depth_msg, depth=True, allowed=allowed, max_pixels=limit)
+            if picked.realsense:
+                depth = rsbag.depth_in_units(depth, out.units_m)
+            decoded = {n: message_to_array(m, depth=False, max_pixels=limit) for n, m in entry.items()}
+            chans = {n: arr for n, (arr, _) in decoded.items()}
         except TmrpError as err:
             summary.dropped[type(err).__name__] += 1
             return
         header = depth_msg.header
         src_stamp = rgb_msg.header.stamp if (settings.values['use_rgb_timestamp'] and rgb_msg) else header.stamp
         frame_id = rgb_msg.header.frame_id if rgb_msg is not None else target_info.header.frame_id
+        if not frame_id:  # librealsense's recordings name no frames
+            frame_id = rsbag.REALSENSE_FRAME_ID if picked.realsense else settings.values['rgb_frame_id']
         hdr = bagmsg.header(ts, int(src_stamp.sec) * 1_000_000_000 + int(src_stamp.nanosec), frame_id)
-        encodings = {name: m.encoding for name, m in entry.items()}
+        encodings = {name: enc for name, (_, enc) in decoded.items()}
         future = registrar.submit(source, target, settings, depth, chans)
-        inflight.append((future, hdr, log_time, target_info, encodings, log_time))
+        inflight.append((future, hdr, log_time, target_info, encodings, log_time, _stamp_ns(depth_msg), target))
         while len(inflight) > 2:
             _drain_one()
         bar.update(log_time, summary.frames_out)
@@ -481,8 +381,11 @@ def _run(
                     summary.frames_in += 1
                     summary.dropped['undecodable'] += 1
                 continue
+            if conn.topic == picked.rgb_image and conn.topic not in (picked.depth, *picked.channels.values()):
+                rgb_seen.append((_stamp_ns(msg), msg))
+                continue
             if conn.topic in (picked.depth_info, picked.rgb_info):
-                infos[conn.topic] = _info_view(msg)
+                infos[conn.topic] = rsbag.camera_info_view(msg, conn.topic) if picked.realsense else _info_view(msg)
                 while waiting and _has_infos():
                     _register_entry(waiting.popleft())
                 continue
@@ -540,3 +443,76 @@ def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -
     holder = types.SimpleNamespace()
     msgconv.target_camera_info(holder, rgb_msg, target, calibration)
     return bagmsg.camera_info_of(ts, bagmsg.header(ts, 0, rgb_msg.header.frame_id), holder)
+
+
+@dataclasses.dataclass(frozen=True)
+class _Outputs:
+    """The output connections of a run and how they are encoded."""
+
+    depth: Any
+    info: Any
+    channels: dict[str, Any]
+    points: Any | None
+    #: compressedDepth settings, or None for raw Images
+    compressed: CompressedDepthConfig | None
+    #: librealsense's depth units (metres per unit), None elsewhere
+    units_m: float | None
+
+
+def _depth_message(ts: Any, hdr: Any, depth: Any, compressed: CompressedDepthConfig | None) -> Any:
+    if compressed is None:
+        return ts.serialize_cdr(bagmsg.image(ts, hdr, depth), IMAGE)
+    import numpy as np
+
+    fmt, data = encode_compressed_depth(depth, compressed)
+    msg = ts.types[COMPRESSED](header=hdr, format=fmt, data=np.frombuffer(data, np.uint8))
+    return ts.serialize_cdr(msg, COMPRESSED)
+
+
+def _points_message(ts: Any, hdr: Any, cloud: Any) -> Any:
+    field = ts.types['sensor_msgs/msg/PointField']
+    msg = ts.types[POINTS](
+        header=hdr,
+        height=cloud.height,
+        width=cloud.width,
+        fields=[field(name=n, offset=o, datatype=d, count=c) for n, o, d, c in POINT_FIELDS],
+        is_bigendian=False,
+        point_step=cloud.point_step,
+        row_step=cloud.row_step,
+        data=cloud.points.view('u1').reshape(-1),
+        is_dense=cloud.is_dense,
+    )
+    return ts.serialize_cdr(msg, POINTS)
+
+
+def _nearest_rgb(seen: Any, stamp: int, settings: Settings) -> tuple[Any, str] | None:
+    """The decoded RGB image nearest ``stamp`` within rgb_max_offset, or None (an undecodable one counts as none)."""
+    if not seen:
+        return None
+    best_stamp, best = min(seen, key=lambda item: abs(item[0] - stamp))
+    if abs(best_stamp - stamp) > settings.values['rgb_max_offset'] * 1e9:
+        return None
+    try:
+        return message_to_array(best, depth=False)
+    except TmrpError:
+        return None
+
+
+def _realsense_prelude(
+    reader: Any, picked: Topics, settings: Settings, values: dict[str, Any]
+) -> tuple[Settings, float | None]:
+    """The extrinsic and the depth units of a librealsense recording (its first messages of those topics)."""
+    wanted = {picked.realsense_extrinsic, picked.realsense_units}
+    conns = [c for c in reader.connections if c.topic in wanted]
+    found: dict[str, Any] = {}
+    for conn, _, raw in reader.messages(connections=conns):
+        found.setdefault(conn.topic, reader.deserialize(raw, conn.msgtype))
+        if len(found) == len(conns):
+            break
+    if picked.realsense_extrinsic not in found:
+        msg = f'RealSense bag: {picked.realsense_extrinsic} holds no message'
+        raise BagError(msg)
+    units = found.get(picked.realsense_units) if picked.realsense_units else None
+    if not any(name.startswith('extrinsic.') for name in values):  # the recording's extrinsic unless one is given
+        settings = dataclasses.replace(settings, extrinsic=rsbag.extrinsic_of(found[picked.realsense_extrinsic]))
+    return settings, float(units.data) if units is not None else None

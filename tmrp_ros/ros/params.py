@@ -39,6 +39,8 @@ __all__ = [
 
 QOS_CHOICES = ('sensor_data', 'reliable', 'best_effort')
 ENCODING_CHOICES = ('same', '16UC1', '32FC1')
+TRANSPORT_CHOICES = ('raw', 'compressed')
+CHANNEL_TRANSPORTS = ('raw', 'compressed', 'compressedDepth')
 
 
 class ParameterError(TmrpError):
@@ -143,6 +145,59 @@ PARAMETERS: tuple[Parameter, ...] = (
         'imported; the extrinsic.* parameters are the fallback.',
     ),
     Parameter('diagnostics_period', 1.0, 'Seconds between /diagnostics messages.'),
+    Parameter(
+        'image_transport',
+        'raw',
+        'How image inputs arrive (image_transport): raw, or compressed (depth subscribes <topic>/compressedDepth, '
+        'channels and the RGB image <topic>/compressed).',
+        TRANSPORT_CHOICES,
+    ),
+    Parameter(
+        'depth_image_transport',
+        '',
+        "Transport of depth/image_rect only: '' (image_transport), raw or compressed (compressedDepth, PNG or RVL).",
+        ('', *TRANSPORT_CHOICES),
+    ),
+    Parameter(
+        'channel_image_transport',
+        [''],
+        "Transport per entry of channels: raw, compressed (PNG/JPEG) or compressedDepth; [''] means image_transport.",
+    ),
+    Parameter(
+        'rgb_image_transport',
+        '',
+        "Transport of rgb/image_rect_color (for points): '' (image_transport), raw or compressed.",
+        ('', *TRANSPORT_CHOICES),
+    ),
+    Parameter(
+        'compressed_depth.format',
+        'png',
+        'Codec of depth_registered/image_rect/compressedDepth (published, lazily, beside the raw output).',
+        ('png', 'rvl'),
+    ),
+    Parameter('compressed_depth.png_level', 3, 'PNG compression level, 0-9 (compressedDepth output).'),
+    Parameter(
+        'compressed_depth.depth_max',
+        10.0,
+        'compressedDepth output: 16UC1 values above it (metres) become 0, 32FC1 ones at or above it invalid.',
+    ),
+    Parameter(
+        'compressed_depth.depth_quantization',
+        100.0,
+        'compressedDepth output of 32FC1: the depth (m) at which the inverse-depth step is 1 m.',
+    ),
+    Parameter(
+        'publish_points',
+        False,
+        'Subscribe rgb/image_rect_color and publish depth_registered/points (PointCloud2 x, y, z, rgb in the RGB '
+        'optical frame, as depth_image_proc point_cloud_xyzrgb), lazily.',
+    ),
+    Parameter('points_organized', True, 'points: height x width with NaN where invalid, or one row of valid points.'),
+    Parameter(
+        'rgb_max_offset',
+        0.02,
+        'points: seconds between the depth stamp and the nearest RGB image stamp still matched (0: exact only).',
+    ),
 )
 _BY_NAME = {p.name: p for p in PARAMETERS}
 
@@ -226,6 +281,35 @@ class Settings:
             'channel_interpolation': dict(self.interpolation),
             'max_target_pixels': v['max_target_pixels'],
             'max_source_pixels': v['max_source_pixels'],
+        }
+
+    def transport(self, image_input: str) -> str:
+        """
+        The transport of an input: ``depth`` (raw or compressedDepth), ``rgb`` (raw or compressed) or a channel.
+
+        Returns:
+            ``raw``, ``compressed`` or ``compressedDepth``: the subtopic is ``/<transport>`` unless raw.
+        """
+        v = self.values
+        if image_input == 'depth':
+            mode = v['depth_image_transport'] or v['image_transport']
+            return 'compressedDepth' if mode == 'compressed' else 'raw'
+        if image_input == 'rgb':
+            return str(v['rgb_image_transport'] or v['image_transport'])
+        per = [m for m in v['channel_image_transport'] if m]
+        if per:
+            return str(dict(zip(self.channels, per, strict=True))[image_input])
+        return str(v['image_transport'])
+
+    @property
+    def compressed_depth_options(self) -> dict[str, Any]:
+        """Keyword arguments of :class:`~tmrp_ros.ros.compressed.CompressedDepthConfig`."""
+        v = self.values
+        return {
+            'format': v['compressed_depth.format'],
+            'png_level': v['compressed_depth.png_level'],
+            'depth_max': v['compressed_depth.depth_max'],
+            'depth_quantization': v['compressed_depth.depth_quantization'],
         }
 
     def target_model(self, rgb: CameraModel) -> CameraModel:
@@ -328,6 +412,27 @@ def validate(values: Mapping[str, Any]) -> Settings:
             msg = f"channel_interpolation entries must be 'linear' or 'nearest', got {mode!r}"
             raise ParameterError(msg)
     interpolation = dict(zip(channels, interp or ['linear'] * len(channels), strict=True))
+    transports = [m for m in merged['channel_image_transport'] if m]
+    if transports and len(transports) != len(channels):
+        msg = f'channel_image_transport must name one transport per channel ({len(channels)}), got {transports}'
+        raise ParameterError(msg)
+    for mode in transports:
+        if mode not in CHANNEL_TRANSPORTS:
+            msg = f'channel_image_transport entries must be one of {", ".join(CHANNEL_TRANSPORTS)}, got {mode!r}'
+            raise ParameterError(msg)
+    if not 0 <= merged['compressed_depth.png_level'] <= 9:
+        msg = f'compressed_depth.png_level must be in 0..9, got {merged["compressed_depth.png_level"]}'
+        raise ParameterError(msg)
+    if not 1.0 <= merged['compressed_depth.depth_max'] <= 100.0:
+        msg = f'compressed_depth.depth_max must be in [1, 100] m, got {merged["compressed_depth.depth_max"]}'
+        raise ParameterError(msg)
+    if not 1.0 <= merged['compressed_depth.depth_quantization'] <= 150.0:
+        value = merged['compressed_depth.depth_quantization']
+        msg = f'compressed_depth.depth_quantization must be in [1, 150], got {value}'
+        raise ParameterError(msg)
+    if not merged['rgb_max_offset'] >= 0:
+        msg = f'rgb_max_offset must be >= 0 seconds, got {merged["rgb_max_offset"]}'
+        raise ParameterError(msg)
     calibration = merged['calibration']
     return Settings(
         values=merged,

@@ -1,0 +1,134 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The coloured point cloud of a registered depth image: sensor_msgs/PointCloud2 in depth_image_proc's layout. ROS-free.
+
+Layout (depth_image_proc's point_cloud_xyzrgb, ``setPointCloud2FieldsByString(2, "xyz", "rgb")``): fields x, y, z
+(float32 at bytes 0, 4, 8) and rgb (float32 at byte 16: the bits of the uint32 ``0x00RRGGBB``), point_step 32,
+little-endian. Points are in the RGB optical frame (the registered image's frame), metres: pixel (u, v) with
+depth Z becomes Z * (x, y, 1), (x, y) the RGB camera model's undistorted ray through the pixel centre (the same
+model the registration projected with). Organized: height x width of the image, NaN x, y, z where the depth is
+invalid, is_dense false. Dense: one row of the valid points only, in row-major order, is_dense true.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import TYPE_CHECKING, Any
+
+import cv2
+import numpy as np
+
+from tmrp_ros.core.errors import EncodingError, InputError
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from tmrp_ros.core import CameraModel
+
+__all__ = ['POINT_DTYPE', 'POINT_FIELDS', 'PointCloud', 'PointCloudBuilder', 'pack_rgb']
+
+#: (name, offset, PointField datatype, count); 7 is PointField.FLOAT32
+POINT_FIELDS: tuple[tuple[str, int, int, int], ...] = (
+    ('x', 0, 7, 1),
+    ('y', 4, 7, 1),
+    ('z', 8, 7, 1),
+    ('rgb', 16, 7, 1),
+)
+POINT_DTYPE = np.dtype(
+    {'names': ['x', 'y', 'z', 'rgb'], 'formats': ['<f4', '<f4', '<f4', '<u4'], 'offsets': [0, 4, 8, 16], 'itemsize': 32}
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class PointCloud:
+    """The PointCloud2 fields of one cloud (header left to the caller)."""
+
+    height: int
+    width: int
+    #: (height * width,) of POINT_DTYPE; ``data.view(np.uint8)`` is the message's data
+    points: NDArray[Any]
+    is_dense: bool
+
+    @property
+    def point_step(self) -> int:
+        """Bytes per point."""
+        return POINT_DTYPE.itemsize
+
+    @property
+    def row_step(self) -> int:
+        """Bytes per row."""
+        return POINT_DTYPE.itemsize * self.width
+
+
+def pack_rgb(rgb_u8: NDArray[np.uint8]) -> NDArray[np.uint32]:
+    """(..., 3) uint8 R, G, B -> (...,) uint32 0x00RRGGBB (PCL's packed rgb)."""
+    c = rgb_u8.astype(np.uint32)
+    packed: NDArray[np.uint32] = np.bitwise_or(
+        np.left_shift(c[..., 0], 16), np.left_shift(c[..., 1], 8), dtype=np.uint32
+    )
+    packed |= c[..., 2]
+    return packed
+
+
+def _as_rgb(image: NDArray[Any], encoding: str, height: int, width: int) -> NDArray[np.uint8]:
+    """An RGB image (rgb8, bgr8, rgba8, bgra8, mono8) as (height, width, 3) uint8 R, G, B, resized if it differs."""
+    if encoding in ('rgb8', 'rgba8'):
+        rgb = image[:, :, :3]
+    elif encoding in ('bgr8', 'bgra8'):
+        rgb = image[:, :, 2::-1]
+    elif encoding in ('mono8', '8UC1'):
+        rgb = np.repeat(image[:, :, None], 3, axis=2)
+    else:
+        msg = f'the RGB image for points must be rgb8, bgr8, rgba8, bgra8 or mono8, got {encoding}'
+        raise EncodingError(msg)
+    if rgb.shape[:2] != (height, width):  # a target scaled against the RGB image: sample it at the output's pixels
+        rgb = cv2.resize(np.ascontiguousarray(rgb), (width, height), interpolation=cv2.INTER_LINEAR)
+    return np.ascontiguousarray(rgb, dtype=np.uint8)
+
+
+class PointCloudBuilder:
+    """Turns registered depth plus the RGB image into a cloud; the target's rays are computed once."""
+
+    def __init__(self, target: CameraModel) -> None:
+        """Rays of every target pixel (float32 x and y planes), from the target camera model."""
+        rays = target.ray_table
+        self.target = target
+        self._rx = np.ascontiguousarray(rays[..., 0], dtype=np.float32)
+        self._ry = np.ascontiguousarray(rays[..., 1], dtype=np.float32)
+
+    def build(
+        self, depth: NDArray[Any], rgb: NDArray[Any] | None, rgb_encoding: str = 'rgb8', *, organized: bool = True
+    ) -> PointCloud:
+        """
+        The cloud of one frame.
+
+        Args:
+            depth: (Ht, Wt) registered depth, uint16 mm (0 invalid) or float32 m (NaN invalid), target raster.
+            rgb: the RGB image in the target camera (any size; resized to the target's), or None for white.
+            rgb_encoding: its encoding.
+            organized: keep the image's shape (NaN where invalid) or only the valid points.
+
+        Raises:
+            InputError: depth of another shape or dtype.
+            EncodingError: an RGB encoding that is not a colour or mono8 image.
+        """
+        h, w = self.target.height, self.target.width
+        if depth.shape != (h, w) or depth.dtype not in (np.uint16, np.float32):
+            msg = f'depth for points must be ({h}, {w}) uint16 or float32, got {depth.dtype} {depth.shape}'
+            raise InputError(msg)
+        if depth.dtype == np.uint16:
+            z = depth.astype(np.float32) * np.float32(0.001)
+            z[depth == 0] = np.nan
+        else:
+            z = np.where(np.isfinite(depth) & (depth > 0), depth, np.float32(np.nan)).astype(np.float32)
+        pts = np.zeros(h * w, dtype=POINT_DTYPE)  # zeros: the padding bytes of the message are defined
+        pts['x'] = (self._rx * z).ravel()
+        pts['y'] = (self._ry * z).ravel()
+        pts['z'] = z.ravel()
+        pts['rgb'] = pack_rgb(_as_rgb(rgb, rgb_encoding, h, w)).ravel() if rgb is not None else 0x00FFFFFF
+        if organized:
+            return PointCloud(height=h, width=w, points=pts, is_dense=False)
+        valid = np.isfinite(pts['x']) & np.isfinite(pts['y']) & np.isfinite(pts['z'])
+        dense = pts[valid]
+        return PointCloud(height=1, width=int(dense.size), points=dense, is_dense=True)

@@ -186,3 +186,33 @@ def test_malformed_compressed_raises(fmt: str, data: bytes | None, match: str) -
         _, data = encode_compressed(np.zeros((4, 4), np.uint8), 'mono8', 'png')
     with pytest.raises(EncodingError, match=match):
         decode_compressed(fmt, data)
+
+
+def test_mutated_payloads_raise_only_encoding_errors() -> None:
+    """500 random corruptions of valid PNG and RVL payloads (bytes flipped, cut, extended): decoded or EncodingError."""
+    rng = np.random.default_rng(20261216)
+    depth = _depth_mm()
+    payloads = [encode_compressed_depth(depth, CompressedDepthConfig(format=c)) for c in ('png', 'rvl')]
+    outcomes = {'decoded': 0, 'refused': 0}
+    for k in range(500):
+        fmt, data = payloads[k % 2]
+        buf = bytearray(data)
+        kind = k % 5
+        if kind == 0:
+            buf = buf[: int(rng.integers(0, len(buf)))]
+        elif kind in (1, 2):
+            for pos in rng.integers(0, len(buf), size=int(rng.integers(1, 8))):
+                buf[pos] = int(rng.integers(0, 256))
+        elif kind == 3:
+            buf += rng.integers(0, 256, size=int(rng.integers(1, 64)), dtype=np.uint8).tobytes()
+        else:
+            pos = int(rng.integers(12, 20))
+            buf[pos : pos + 4] = rng.integers(0, 256, size=4, dtype=np.uint8).tobytes()  # RVL size / PNG signature
+        try:
+            out, _ = decode_compressed_depth(fmt, bytes(buf))
+        except EncodingError:
+            outcomes['refused'] += 1
+        else:
+            assert out.ndim == 2
+            outcomes['decoded'] += 1
+    assert outcomes['refused'] > 100

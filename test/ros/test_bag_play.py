@@ -33,9 +33,15 @@ def out_text(proc: Any) -> str:
     return text
 
 
-def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+@pytest.mark.parametrize('transport', ['raw', 'compressed'])
+def test_play_into_the_node_equals_offline_registration(
+    ros_env: dict[str, str], ros_node: Any, tmp_path: Path, transport: str
+) -> None:
     """
     Replay with /clock -> node (use_sim_time) -> recorded here == tmrp_bag register, frame by frame.
+
+    compressed: a bag of image_transport's compressedDepth (RVL) and compressed (PNG IR) topics, republished as
+    recorded, into a node subscribing them (image_transport:=compressed).
 
     At a quarter of the recorded rate: the live node drops a frame that is superseded before it is processed
     (latest wins), and a cold CI machine is slow on the first frame.
@@ -44,7 +50,10 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
     from sensor_msgs.msg import Image
 
     src = tmp_path / 'in'
-    write_synthetic_bag(src, frames=6)
+    compressed = transport == 'compressed'
+    write_synthetic_bag(
+        src, frames=6, depth_transport='rvl' if compressed else 'raw', ir_transport='png' if compressed else 'raw'
+    )
     values = load_yaml(config_path('synthetic.yaml')) | {'channels': ['ir']}
     register_bag(src, tmp_path / 'offline', values=values)
     offline: dict[tuple[str, int], np.ndarray] = {}
@@ -76,11 +85,14 @@ def test_play_into_the_node_equals_offline_registration(ros_env: dict[str, str],
         '__ns:=/cam',
         '-p',
         'diagnostics_period:=0.2',
+        '-p',
+        f'image_transport:={transport}',
     ]
+    depth_topic = '/cam/depth/image_rect' + ('/compressedDepth' if transport == 'compressed' else '')
     with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
         # ready once its subscriptions exist (made after the kernels are warm) and our subscriptions are matched
         # with its outputs: the node is lazy and skips frames nobody listens to
-        assert spin_until(ros_node, lambda: ros_node.count_subscribers('/cam/depth/image_rect') > 0, STARTUP_S)
+        assert spin_until(ros_node, lambda: ros_node.count_subscribers(depth_topic) > 0, STARTUP_S)
         assert spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs), 30.0)
         spin_until(ros_node, lambda: False, 0.5)
         player = subprocess.Popen(

@@ -75,7 +75,8 @@ def _expected(
     return res.depth, res.channels['ir']
 
 
-def _recorder(node: Any) -> Recorder:
+def _recorder(node: Any, extra: dict[str, tuple[type, Any]] | None = None) -> Recorder:
+    """The synthetic publisher's inputs and the node's outputs (and ``extra`` topics)."""
     from rclpy.qos import qos_profile_sensor_data
     from sensor_msgs.msg import CameraInfo, Image
 
@@ -89,6 +90,7 @@ def _recorder(node: Any) -> Recorder:
             'depth_registered/image_rect': (Image, 10),
             'depth_registered/camera_info': (CameraInfo, 10),
             'ir_registered/image': (Image, 10),
+            **(extra or {}),
         },
     )
 
@@ -176,9 +178,13 @@ def _depth_msg(stamp_ns: int, arr: np.ndarray, encoding: str | None = None) -> A
     return msg
 
 
-def _hand_rig(node: Any) -> tuple[np.ndarray, list[Any], tuple[Any, Any, Any], list[Any]]:
-    """This process as the camera driver: a depth frame, both camera_infos, their publishers, the node's outputs."""
-    from sensor_msgs.msg import CameraInfo, Image
+def _hand_rig(node: Any, *, compressed: bool = False) -> tuple[np.ndarray, list[Any], tuple[Any, Any, Any], list[Any]]:
+    """
+    This process as the camera driver: a depth frame, both camera_infos, their publishers, the node's outputs.
+
+    compressed: the depth publisher is image_transport's depth/image_rect/compressedDepth (CompressedImage).
+    """
+    from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
     from tmrp_ros.core import synthetic
 
@@ -191,7 +197,9 @@ def _hand_rig(node: Any) -> tuple[np.ndarray, list[Any], tuple[Any, Any, Any], l
         info.header.frame_id = frame
         infos.append(info)
     pubs = (
-        node.create_publisher(Image, 'depth/image_rect', 10),
+        node.create_publisher(CompressedImage, 'depth/image_rect/compressedDepth', 10)
+        if compressed
+        else node.create_publisher(Image, 'depth/image_rect', 10),
         node.create_publisher(CameraInfo, 'depth/camera_info', 10),
         node.create_publisher(CameraInfo, 'rgb/camera_info', 10),
     )

@@ -20,25 +20,18 @@ running. With no input for a few seconds it warns, naming each topic it waits on
 from __future__ import annotations
 
 import collections
-import contextlib
 import dataclasses
-import io
-import os
 import statistics
-import sys
-import tempfile
 import threading
 import time
 from typing import TYPE_CHECKING, Any
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from tmrp_ros.core import CameraModel, Registration, TmrpError, warm_up
 from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
@@ -46,17 +39,30 @@ from tmrp_ros.core.registration import check_source_size
 from tmrp_ros.process.memory import keep_large_allocations
 from tmrp_ros.process.threads import concurrent_launches_safe, configure_threading
 from tmrp_ros.ros import msgconv
+from tmrp_ros.ros.compressed import message_to_array
+from tmrp_ros.ros.executable import spin_node, usage, wants_help
+from tmrp_ros.ros.outputs import Outputs
 from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, build_extrinsic, validate
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Iterator
-
     from rclpy.parameter import Parameter
 
 __all__ = ['RegisterNode', 'main', 'spin_node']
 
 #: Parameters whose change needs a restart (they shape subscriptions and publishers).
-RESTART_ONLY = ('channels', 'input_qos', 'output_qos', 'queue_size', 'use_tf', 'diagnostics_period')
+RESTART_ONLY = (
+    'channels',
+    'input_qos',
+    'output_qos',
+    'queue_size',
+    'use_tf',
+    'diagnostics_period',
+    'image_transport',
+    'depth_image_transport',
+    'channel_image_transport',
+    'rgb_image_transport',
+    'publish_points',
+)
 _WARN_PERIOD_S = 5.0
 #: Seconds without a registered frame after which the node says what it waits for (and again every period).
 WAIT_WARN_S = 5.0
@@ -147,6 +153,10 @@ class RegisterNode(Node):
         seconds = warm_up((self._serving,), progress=self._log_info)
         self._ready.add(self._serving)
         self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
+        if any(self._settings.transport(i) != 'raw' for i in ('depth', 'rgb', *self._settings.channels)):
+            from tmrp_ros.ros.rvl import warm_up_rvl
+
+            warm_up_rvl()  # the compressedDepth RVL codec, before the first compressed frame
 
         # -- optional TF
         self._tf_buffer: Any = None
@@ -163,16 +173,7 @@ class RegisterNode(Node):
         out_qos = qos_from_name(v['output_qos'], max(1, v['queue_size']))
         # qos_overrides./<topic>.publisher.* / .subscription.* parameters refine these per topic (REP 2003 style)
         qo = QoSOverridingOptions.with_default_policies()
-        self._pub_depth = self.create_publisher(
-            Image, 'depth_registered/image_rect', out_qos, qos_overriding_options=qo
-        )
-        self._pub_info = self.create_publisher(
-            CameraInfo, 'depth_registered/camera_info', out_qos, qos_overriding_options=qo
-        )
-        self._pub_channels = {
-            name: self.create_publisher(Image, f'{name}_registered/image', out_qos, qos_overriding_options=qo)
-            for name in self._settings.channels
-        }
+        self._outputs = Outputs(self, self._settings, out_qos, qo)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
         # -- worker, then subscriptions
@@ -180,7 +181,7 @@ class RegisterNode(Node):
         self._worker.start()
         in_qos = qos_from_name(v['input_qos'], v['queue_size'])
         self._sub_depth = self.create_subscription(
-            Image, 'depth/image_rect', self._on_depth, in_qos, qos_overriding_options=qo
+            *self._input_type('depth', 'depth/image_rect'), self._on_depth, in_qos, qos_overriding_options=qo
         )
         self._sub_depth_info = self.create_subscription(
             CameraInfo, 'depth/camera_info', self._on_depth_info, in_qos, qos_overriding_options=qo
@@ -190,18 +191,49 @@ class RegisterNode(Node):
         )
         self._sub_channels = [
             self.create_subscription(
-                Image, f'{name}/image', lambda m, n=name: self._on_channel(n, m), in_qos, qos_overriding_options=qo
+                *self._input_type(name, f'{name}/image'),
+                lambda m, n=name: self._on_channel(n, m),
+                in_qos,
+                qos_overriding_options=qo,
             )
             for name in self._settings.channels
         ]
+        self._rgb_images: collections.deque[tuple[int, Any]] = collections.deque(maxlen=max(4, 2 * v['queue_size']))
+        self._sub_rgb = (
+            self.create_subscription(
+                *self._input_type('rgb', 'rgb/image_rect_color'), self._on_rgb_image, in_qos, qos_overriding_options=qo
+            )
+            if v['publish_points']
+            else None
+        )
         self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
         self._last_out = time.monotonic()  # the wait for input starts now, not before the kernels were ready
         self._wait_timer = self.create_timer(WAIT_WARN_S, self._check_waiting)
         self._diag_last = (time.monotonic(), 0)
         self.get_logger().info(
-            f'registering {self.resolve_topic_name("depth/image_rect")} into the RGB camera with method '
-            f'{v["method"]}; channels: {list(self._settings.channels) or "none"}'
+            f'registering {self.resolve_topic_name(self._input_type("depth", "depth/image_rect")[1])} into the RGB '
+            f'camera with method {v["method"]}; channels: {list(self._settings.channels) or "none"}'
         )
+
+    def _input_type(self, image_input: str, topic: str) -> tuple[type, str]:
+        """The message type and topic of an image input by its transport (image_transport's subtopic names)."""
+        transport = self._settings.transport(image_input)
+        if transport == 'raw':
+            return Image, topic
+        return CompressedImage, f'{topic}/{transport}'
+
+    def _input_topics(self) -> list[tuple[str, str]]:
+        """(counter key, topic) of every input, as subscribed."""
+        v = self._settings.values
+        topics = [('depth', self._input_type('depth', 'depth/image_rect')[1])]
+        if not v['depth_camera_info_url']:
+            topics.append(('depth_info', 'depth/camera_info'))
+        if not v['rgb_camera_info_url']:
+            topics.append(('rgb_info', 'rgb/camera_info'))
+        topics += [(f'channel:{n}', self._input_type(n, f'{n}/image')[1]) for n in self._settings.channels]
+        if v['publish_points']:
+            topics.append(('rgb_image', self._input_type('rgb', 'rgb/image_rect_color')[1]))
+        return topics
 
     # ------------------------------------------------------------------ parameters
     def _on_set_parameters(self, params: list[Parameter[Any]]) -> SetParametersResult:
@@ -269,9 +301,7 @@ class RegisterNode(Node):
 
     # ------------------------------------------------------------------ executor-side callbacks
     def _has_subscribers(self) -> bool:
-        if self._pub_depth.get_subscription_count() or self._pub_info.get_subscription_count():
-            return True
-        return any(p.get_subscription_count() for p in self._pub_channels.values())
+        return self._outputs.has_subscribers()
 
     def _on_depth_info(self, msg: CameraInfo) -> None:
         with self._lock:
@@ -296,6 +326,12 @@ class RegisterNode(Node):
         if not self._has_subscribers():
             return
         self._offer(_stamp_ns(msg.header.stamp), depth=msg)
+
+    def _on_rgb_image(self, msg: Any) -> None:
+        with self._lock:
+            self._received['rgb_image'] += 1
+            self._rgb_images.append((_stamp_ns(msg.header.stamp), msg))
+            self._wake.notify_all()  # a worker waiting for the RGB image of its frame
 
     def _on_channel(self, name: str, msg: Image) -> None:
         with self._lock:
@@ -394,14 +430,7 @@ class RegisterNode(Node):
                 throttle_duration_sec=60.0,
             )
             return
-        v = self._settings.values
-        topics = [('depth', 'depth/image_rect')]
-        if not v['depth_camera_info_url']:
-            topics.append(('depth_info', 'depth/camera_info'))
-        if not v['rgb_camera_info_url']:
-            topics.append(('rgb_info', 'rgb/camera_info'))
-        topics += [(f'channel:{n}', f'{n}/image') for n in self._settings.channels]
-        parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in topics]
+        parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in self._input_topics()]
         with self._lock:
             drops = ', '.join(f'{k} {n}' for k, n in sorted(self._dropped.items()))
         self.get_logger().warning(
@@ -512,33 +541,23 @@ class RegisterNode(Node):
         if settings.values['use_tf']:
             settings = self._extrinsic_from_tf(depth_msg.header.frame_id, rgb_frame, settings)
         reg = self._registration_for(depth_info, rgb_info, generation, settings)
-        depth = msgconv.image_to_array(depth_msg, allowed=msgconv.DEPTH_ENCODINGS)
-        channels = {name: msgconv.image_to_array(m) for name, m in frame.channels.items()}
+        limit = settings.values['max_source_pixels']
+        depth, _ = message_to_array(depth_msg, depth=True, max_pixels=limit)
+        decoded = {name: message_to_array(m, depth=False, max_pixels=limit) for name, m in frame.channels.items()}
+        channels = {name: arr for name, (arr, _) in decoded.items()}
         for name, arr in channels.items():
             if arr.ndim != 2:
-                msg = f'channel {name!r} must be single-channel, got encoding {frame.channels[name].encoding}'
+                msg = f'channel {name!r} must be single-channel, got encoding {decoded[name][1]}'
                 raise EncodingError(msg)
         result = reg.register(depth, channels)
-        out_depth = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:
             header.stamp = rgb_info.header.stamp
         header.frame_id = rgb_frame
-        img = Image()
-        img.header = header
-        msgconv.fill_image(img, out_depth)
-        info = CameraInfo()
         assert self._target_info is not None
-        msgconv.copy_camera_info(info, self._target_info)
-        info.header = header
-        self._pub_depth.publish(img)
-        self._pub_info.publish(info)
-        for name, arr in result.channels.items():
-            cmsg = Image()
-            cmsg.header = header
-            enc_in = frame.channels[name].encoding
-            msgconv.fill_image(cmsg, arr, enc_in if enc_in in msgconv.ENCODINGS else None)
-            self._pub_channels[name].publish(cmsg)
+        self._outputs.publish(header, result, settings, self._target_info, {n: e for n, (_, e) in decoded.items()})
+        if self._outputs.wants_points():
+            self._publish_points(header, stamp, reg.target, result.depth, settings)
         now_ns = self.get_clock().now().nanoseconds
         with self._lock:
             self._frames_out += 1
@@ -546,6 +565,25 @@ class RegisterNode(Node):
             self._latency_ms.append((now_ns - _stamp_ns(header.stamp)) / 1e6)
             self._out_times.append(time.monotonic())
             self._last_out = time.monotonic()
+
+    def _publish_points(self, header: Any, stamp: int, target: CameraModel, depth: Any, settings: Settings) -> None:
+        """The cloud of a frame with the RGB image nearest its depth stamp (waiting up to rgb_max_offset for it)."""
+        offset_ns = int(settings.values['rgb_max_offset'] * 1e9)
+        deadline = time.monotonic() + settings.values['rgb_max_offset'] + 0.05
+        with self._lock:
+            while True:
+                near = [(abs(s - stamp), m) for s, m in self._rgb_images if abs(s - stamp) <= offset_ns]
+                later = any(s > stamp + offset_ns for s, _ in self._rgb_images)
+                left = deadline - time.monotonic()
+                if near or later or left <= 0 or self._stop:
+                    break
+                self._wake.wait(left)
+        if not near:
+            self._drop('points_no_rgb', 'no RGB image within rgb_max_offset of the depth stamp: no points')
+            return
+        rgb_msg = min(near, key=lambda item: item[0])[1]
+        rgb, encoding = message_to_array(rgb_msg, depth=False, max_pixels=settings.values['max_target_pixels'])
+        self._outputs.publish_points(header, target, depth, rgb, encoding, settings.values['points_organized'])
 
     # ------------------------------------------------------------------ diagnostics
     def stats(self) -> dict[str, Any]:
@@ -604,91 +642,6 @@ class RegisterNode(Node):
             if worker is not None and worker.is_alive():
                 worker.join(timeout=5.0)
         super().destroy_node()
-
-
-def usage(executable: str, summary: str, parameters: tuple[Any, ...]) -> str:
-    """--help text of a node executable: what it does, how to pass parameters, each parameter with its default."""
-    lines = [
-        f'usage: {executable} [--help] [--ros-args -p NAME:=VALUE ... --params-file FILE -r FROM:=TO ...]',
-        '',
-        summary,
-        '',
-        'parameters (default; -p name:=value or --params-file):',
-    ]
-    for p in parameters:
-        choices = f' [{" | ".join(p.choices)}]' if p.choices else ''
-        lines.append(f'  {p.name} (default {p.default!r}){choices}')
-        lines.append(f'      {p.description}')
-    return '\n'.join(lines)
-
-
-def wants_help(args: list[str] | None) -> bool:
-    """True when -h or --help comes before any --ros-args (the arguments that are the program's own)."""
-    argv = list(sys.argv[1:] if args is None else args)
-    own = argv[: argv.index('--ros-args')] if '--ros-args' in argv else argv
-    return any(a in ('-h', '--help') for a in own)
-
-
-def spin_node(factory: Callable[[], Node], name: str, args: list[str] | None = None) -> None:
-    """
-    Init rclpy, build the node, spin it until Ctrl-C or the context ends, then clean up (Humble-portable form).
-
-    Anything that goes wrong at start-up (bad parameters or ROS arguments, a wrong type) prints one line naming it
-    and exits with status 2, without a traceback.
-    """
-    try:
-        with _stderr_held() as held:
-            rclpy.init(args=args)
-    except Exception as err:  # rcl's own log line about the arguments is dropped: ours says it in one line
-        print(f'{name}: cannot start: {_one_line(err).split(". Error:")[0]}', file=sys.stderr)
-        raise SystemExit(2) from None
-    sys.stderr.write(held.getvalue())
-    node: Node | None = None
-    try:
-        try:
-            node = factory()
-        except (TmrpError, *_rclpy_parameter_errors()) as err:  # type: ignore[misc]
-            print(f'{name}: {_one_line(err)}', file=sys.stderr)
-            raise SystemExit(2) from None
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        executor.spin()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
-@contextlib.contextmanager
-def _stderr_held() -> Iterator[io.StringIO]:
-    """Collect what C code writes to file descriptor 2 while the block runs (the caller decides whether to show it)."""
-    held = io.StringIO()
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile() as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield held
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            held.write(tmp.read().decode('utf-8', 'replace'))
-
-
-def _rclpy_parameter_errors() -> tuple[type[Exception], ...]:
-    """The parameter exceptions of rclpy (a parameter type it refuses before we see the value)."""
-    from rclpy import exceptions
-
-    names = ('ParameterException', 'InvalidParameterTypeException', 'InvalidParameterValueException')
-    return tuple(getattr(exceptions, n) for n in names if hasattr(exceptions, n))
-
-
-def _one_line(err: BaseException) -> str:
-    text = ' '.join(str(err).split())
-    return text or type(err).__name__
 
 
 def main(args: list[str] | None = None) -> None:

@@ -4,7 +4,8 @@
 tmrp_synthetic_publisher: a moving ray-cast scene as a depth camera + RGB camera pair would publish it.
 
 Publishes ``depth/image_rect`` (16UC1 mm, or 32FC1 with depth_encoding), ``ir/image`` (mono16),
-``depth/camera_info``, ``rgb/camera_info`` and ``rgb/image_rect_color`` (rgb8) at ``rate`` Hz, at the paper's sizes
+``depth/camera_info``, ``rgb/camera_info`` and ``rgb/image_rect_color`` (rgb8) at ``rate`` Hz (with ``compressed``
+also image_transport's compressedDepth and compressed forms), at the paper's sizes
 (experiment 1: 320x288 -> 2560x1440, 2: 640x576 -> 4096x3072) or any ``source_width``/``target_width``. The scene
 (core/synthetic.py) has valid gaps, thin objects, a hole and occlusions; ``cache_frames`` frames of its motion are
 rendered at start and replayed in a loop, each with a fresh stamp. The extrinsic to give the node is in
@@ -20,12 +21,13 @@ import cv2
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from tmrp_ros.core import CameraModel, RigidTransform, synthetic
 from tmrp_ros.process.threads import configure_threading
 from tmrp_ros.ros import msgconv
-from tmrp_ros.ros.node import spin_node, usage, wants_help
+from tmrp_ros.ros.compressed import CompressedDepthConfig, encode_compressed, encode_compressed_depth
+from tmrp_ros.ros.executable import spin_node, usage, wants_help
 from tmrp_ros.ros.params import Parameter, ParameterError
 
 __all__ = ['PARAMETERS', 'SyntheticPublisher', 'main']
@@ -44,6 +46,13 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter('reliability', 'reliable', 'QoS reliability of every topic.', ('reliable', 'best_effort')),
     Parameter('depth_frame_id', 'depth_optical_frame', 'frame_id of the depth and IR images and camera_info.'),
     Parameter('rgb_frame_id', 'rgb_optical_frame', 'frame_id of the RGB image and camera_info.'),
+    Parameter(
+        'compressed',
+        '',
+        "Also publish image_transport's compressed topics, while subscribed: depth/image_rect/compressedDepth with "
+        "this codec, ir/image/compressed and rgb/image_rect_color/compressed (PNG); '' means none.",
+        ('', 'png', 'rvl'),
+    ),
 )
 
 SIZES = {1: ((320, 288), (2560, 1440)), 2: ((640, 576), (4096, 3072))}
@@ -111,6 +120,13 @@ class SyntheticPublisher(Node):
         self.pub_rgb = self.create_publisher(Image, 'rgb/image_rect_color', qos)
         self.pub_depth_info = self.create_publisher(CameraInfo, 'depth/camera_info', qos)
         self.pub_rgb_info = self.create_publisher(CameraInfo, 'rgb/camera_info', qos)
+        self.compressed: dict[str, Any] = {}
+        if p['compressed']:
+            self.compressed = {
+                'depth': self.create_publisher(CompressedImage, 'depth/image_rect/compressedDepth', qos),
+                'ir': self.create_publisher(CompressedImage, 'ir/image/compressed', qos),
+                'rgb': self.create_publisher(CompressedImage, 'rgb/image_rect_color/compressed', qos),
+            }
         self.depth_info = CameraInfo()
         msgconv.fill_camera_info(self.depth_info, self.source)
         self.depth_info.header.frame_id = p['depth_frame_id']
@@ -137,12 +153,14 @@ class SyntheticPublisher(Node):
             ir.header.frame_id = self.p['depth_frame_id']
             msgconv.fill_image(ir, frame.ir, 'mono16')
             self.pub_ir.publish(ir)
+            self._publish_compressed('ir', ir.header, encode_compressed, frame.ir, 'mono16', 'png')
         if self.colours:
             rgb = Image()
             rgb.header.stamp = stamp
             rgb.header.frame_id = self.p['rgb_frame_id']
             msgconv.fill_image(rgb, self.colours[k], 'rgb8')
             self.pub_rgb.publish(rgb)
+            self._publish_compressed('rgb', rgb.header, encode_compressed, self.colours[k], 'rgb8', 'png')
         depth = Image()
         depth.header.stamp = stamp
         depth.header.frame_id = self.p['depth_frame_id']
@@ -150,8 +168,23 @@ class SyntheticPublisher(Node):
             msgconv.fill_image(depth, frame.depth_m, '32FC1')
         else:
             msgconv.fill_image(depth, frame.depth_mm, '16UC1')
+        if self.compressed:
+            arr = frame.depth_m if self.p['depth_encoding'] == '32FC1' else frame.depth_mm
+            config = CompressedDepthConfig(format=self.p['compressed'])
+            self._publish_compressed('depth', depth.header, encode_compressed_depth, arr, config)
         self.pub_depth.publish(depth)
         self.count += 1
+
+    def _publish_compressed(self, key: str, header: Any, encode: Any, *args: Any) -> None:
+        """The compressed form of an image just published, when that topic has subscribers."""
+        pub = self.compressed.get(key)
+        if pub is None or not pub.get_subscription_count():
+            return
+        msg = CompressedImage()
+        msg.header = header
+        msg.format, data = encode(*args)
+        msg.data = data
+        pub.publish(msg)
 
 
 def main(args: list[str] | None = None) -> None:

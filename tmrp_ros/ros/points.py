@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 
 from tmrp_ros.core.errors import EncodingError, InputError
+from tmrp_ros.core.kernels.points import count_valid_rows, write_points
 
 if TYPE_CHECKING:
     from numpy.typing import NDArray
@@ -96,6 +97,7 @@ class PointCloudBuilder:
         self.target = target
         self._rx = np.ascontiguousarray(rays[..., 0], dtype=np.float32)
         self._ry = np.ascontiguousarray(rays[..., 1], dtype=np.float32)
+        self._row_start = np.zeros(target.height, dtype=np.int64)
 
     def build(
         self, depth: NDArray[Any], rgb: NDArray[Any] | None, rgb_encoding: str = 'rgb8', *, organized: bool = True
@@ -117,18 +119,23 @@ class PointCloudBuilder:
         if depth.shape != (h, w) or depth.dtype not in (np.uint16, np.float32):
             msg = f'depth for points must be ({h}, {w}) uint16 or float32, got {depth.dtype} {depth.shape}'
             raise InputError(msg)
-        if depth.dtype == np.uint16:
-            z = depth.astype(np.float32) * np.float32(0.001)
-            z[depth == 0] = np.nan
-        else:
-            z = np.where(np.isfinite(depth) & (depth > 0), depth, np.float32(np.nan)).astype(np.float32)
-        pts = np.zeros(h * w, dtype=POINT_DTYPE)  # zeros: the padding bytes of the message are defined
-        pts['x'] = (self._rx * z).ravel()
-        pts['y'] = (self._ry * z).ravel()
-        pts['z'] = z.ravel()
-        pts['rgb'] = pack_rgb(_as_rgb(rgb, rgb_encoding, h, w)).ravel() if rgb is not None else 0x00FFFFFF
-        if organized:
-            return PointCloud(height=h, width=w, points=pts, is_dense=False)
-        valid = np.isfinite(pts['x']) & np.isfinite(pts['y']) & np.isfinite(pts['z'])
-        dense = pts[valid]
-        return PointCloud(height=1, width=int(dense.size), points=dense, is_dense=True)
+        colour = _as_rgb(rgb, rgb_encoding, h, w) if rgb is not None else np.zeros((1, 1, 3), np.uint8)
+        scale = np.float32(0.001) if depth.dtype == np.uint16 else np.float32(1.0)
+        count = h * w if organized else count_valid_rows(depth, scale, self._rx, self._row_start)
+        words = np.empty((count, 8), dtype=np.uint32)
+        write_points(
+            depth,
+            scale,
+            self._rx,
+            self._ry,
+            colour,
+            rgb is not None,
+            organized,
+            self._row_start,
+            words.view(np.float32),
+            words,
+        )
+        points = words.view(POINT_DTYPE).reshape(-1)
+        return PointCloud(
+            height=h if organized else 1, width=w if organized else count, points=points, is_dense=not organized
+        )

@@ -157,6 +157,10 @@ class RegisterNode(Node):
             from tmrp_ros.ros.rvl import warm_up_rvl
 
             warm_up_rvl()  # the compressedDepth RVL codec, before the first compressed frame
+        if v['publish_points']:
+            from tmrp_ros.ros.points import warm_up_points
+
+            warm_up_points()
 
         # -- optional TF
         self._tf_buffer: Any = None

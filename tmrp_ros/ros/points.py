@@ -27,7 +27,7 @@ if TYPE_CHECKING:
 
     from tmrp_ros.core import CameraModel
 
-__all__ = ['POINT_DTYPE', 'POINT_FIELDS', 'PointCloud', 'PointCloudBuilder', 'pack_rgb']
+__all__ = ['POINT_DTYPE', 'POINT_FIELDS', 'PointCloud', 'PointCloudBuilder', 'pack_rgb', 'warm_up_points']
 
 #: (name, offset, PointField datatype, count); 7 is PointField.FLOAT32
 POINT_FIELDS: tuple[tuple[str, int, int, int], ...] = (
@@ -139,3 +139,15 @@ class PointCloudBuilder:
         return PointCloud(
             height=h if organized else 1, width=w if organized else count, points=points, is_dense=not organized
         )
+
+
+def warm_up_points() -> None:
+    """Compile (or load from numba's cache) the point kernels for uint16 and float32 depth, organized and dense."""
+    from tmrp_ros.core import CameraModel
+
+    cam = CameraModel(width=4, height=3, K=np.array([[4.0, 0, 1.5], [0, 4.0, 1.0], [0, 0, 1]]))
+    builder = PointCloudBuilder(cam)
+    rgb = np.zeros((3, 4, 3), np.uint8)
+    for depth in (np.full((3, 4), 1000, np.uint16), np.full((3, 4), 1.0, np.float32)):
+        builder.build(depth, rgb, organized=True)
+        builder.build(depth, None, organized=False)

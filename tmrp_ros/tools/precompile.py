@@ -35,9 +35,11 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.monotonic()
     for method in args.methods:
         warm_up((method,), progress=lambda line: print(f'tmrp_ros_precompile: {line}', flush=True))
+    from tmrp_ros.ros.points import warm_up_points
     from tmrp_ros.ros.rvl import warm_up_rvl
 
     warm_up_rvl()  # the compressedDepth RVL codec (a second or two cold)
+    warm_up_points()  # depth_registered/points (a few seconds cold)
     print(f'tmrp_ros_precompile: {", ".join(args.methods)} ready in {time.monotonic() - t0:.1f} s', flush=True)
     return 0
 

@@ -35,6 +35,8 @@ setup(
         'k4a': ['av>=12'],
         # librealsense's align as a peer in the bench and the agreement test (its wheel needs libusb-1.0)
         'peers': ['pyrealsense2>=2.55'],
+        # tmrp_bag register-many: many bags on dask.distributed (a LocalCluster, or a cluster's scheduler)
+        'fleet': ['dask[distributed]>=2024.1'],
         'test': ['pytest>=8', 'mypy>=1.10', 'ruff>=0.6'],
     },
     zip_safe=True,

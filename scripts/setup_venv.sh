@@ -11,7 +11,7 @@ fi
 stamp="$VENV/.tmrp_installed"
 if [ ! -f "$stamp" ] || [ setup.py -nt "$stamp" ]; then
   "$VENV/bin/python" -m pip install -q --upgrade pip
-  "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,test]'
+  "$VENV/bin/python" -m pip install -q -e '.[ros,bag,k4a,fleet,test]'
   # optional: librealsense's rs.align as a peer (bench column, agreement test); skipped where no wheel exists
   "$VENV/bin/python" -m pip install -q 'pyrealsense2>=2.55' \
     || echo "setup: pyrealsense2 is not installable here; the rs.align comparisons will be skipped" >&2

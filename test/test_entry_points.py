@@ -85,6 +85,10 @@ BAD_ARGUMENTS = [
     ('tmrp_bag', ['register', 'in.bag', 'out', '-p', 'queue_size=3'], ('name:=value',)),
     ('tmrp_bag', ['info', 'no_such.bag'], ('no_such.bag', 'no such bag')),
     ('tmrp_bag', ['frobnicate'], ('frobnicate',)),
+    ('tmrp_bag', ['register', 'in.bag', 'out', '--output-transport', 'png'], ('--output-transport', 'png')),
+    ('tmrp_bag', ['register-many', 'no_such_folder', '--out-dir', 'o'], ('no_such_folder', 'no such bag')),
+    ('tmrp_bag', ['register-many', '.', '--out-dir', 'o', '--workers', '0'], ('--workers',)),
+    ('tmrp_bag', ['register-many', 'x.bag'], ('--out-dir',)),
     ('tmrp_k4a_register', ['x.mkv'], ('--out', '--png')),
 ]
 

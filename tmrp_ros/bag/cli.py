@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import yaml
 
+from tmrp_ros.bag import fleet
 from tmrp_ros.bag.play import play
 from tmrp_ros.bag.reader import UsageError
 from tmrp_ros.bag.register import register_bag
@@ -51,6 +53,58 @@ def _channel_topic(text: str) -> tuple[str, str]:
     return name, topic
 
 
+def _register_options(parser: argparse.ArgumentParser) -> None:
+    """The options register and register-many share (the node's parameters, topics, calibration, outputs)."""
+    parser.add_argument('--params-file', help='node parameter YAML (as for tmrp_register_node)')
+    parser.add_argument('-p', dest='overrides', action='append', default=[], metavar='NAME:=VALUE')
+    parser.add_argument('--depth-topic')
+    parser.add_argument('--depth-info-topic')
+    parser.add_argument('--rgb-info-topic')
+    parser.add_argument(
+        '--channel-topic',
+        action='append',
+        default=[],
+        type=_channel_topic,
+        metavar='NAME=TOPIC',
+        help='e.g. ir=/cam/ir',
+    )
+    parser.add_argument('--rgb-topic', help='RGB image for --points (raw or /compressed)')
+    parser.add_argument(
+        '--output-transport',
+        default='raw',
+        choices=('raw', 'compressedDepth'),
+        help='registered depth as sensor_msgs/Image, or compressedDepth (png or rvl: -p compressed_depth.format:=rvl)',
+    )
+    parser.add_argument(
+        '--points', action='store_true', help='also write depth_registered/points (PointCloud2 x, y, z, rgb)'
+    )
+    parser.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
+    parser.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
+    parser.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
+    parser.add_argument('--copy-inputs', action='store_true', help='also copy every input message')
+    parser.add_argument('--overwrite', action='store_true')
+
+
+def _register_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """register_bag's keyword arguments from the shared options (what register and register-many pass alike)."""
+    return {
+        'values': _param_values(args.params_file, args.overrides),
+        'topics': {
+            'depth': args.depth_topic,
+            'depth_info': args.depth_info_topic,
+            'rgb_info': args.rgb_info_topic,
+            'rgb_image': args.rgb_topic,
+            'channel_topics': dict(args.channel_topic),
+        },
+        'depth_calib': args.depth_calib,
+        'rgb_calib': args.rgb_calib,
+        'storage': args.storage,
+        'copy_inputs': args.copy_inputs,
+        'output_transport': args.output_transport,
+        'points': args.points,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``tmrp_bag``."""
     parser = ArgumentParser(prog='tmrp_bag', description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -60,37 +114,22 @@ def main(argv: list[str] | None = None) -> int:
     p_reg = sub.add_parser('register', help='register a bag offline into a new ROS 2 bag')
     p_reg.add_argument('input', type=Path)
     p_reg.add_argument('output', type=Path)
-    p_reg.add_argument('--params-file', help='node parameter YAML (as for tmrp_register_node)')
-    p_reg.add_argument('-p', dest='overrides', action='append', default=[], metavar='NAME:=VALUE')
-    p_reg.add_argument('--depth-topic')
-    p_reg.add_argument('--depth-info-topic')
-    p_reg.add_argument('--rgb-info-topic')
-    p_reg.add_argument(
-        '--channel-topic',
-        action='append',
-        default=[],
-        type=_channel_topic,
-        metavar='NAME=TOPIC',
-        help='e.g. ir=/cam/ir',
-    )
-    p_reg.add_argument('--rgb-topic', help='RGB image for --points (raw or /compressed)')
-    p_reg.add_argument(
-        '--output-transport',
-        default='raw',
-        choices=('raw', 'compressedDepth'),
-        help='registered depth as sensor_msgs/Image, or compressedDepth (png or rvl: -p compressed_depth.format:=rvl)',
-    )
-    p_reg.add_argument(
-        '--points', action='store_true', help='also write depth_registered/points (PointCloud2 x, y, z, rgb)'
-    )
-    p_reg.add_argument('--depth-calib', type=Path, help='camera_calibration YAML of the depth camera')
-    p_reg.add_argument('--rgb-calib', type=Path, help='camera_calibration YAML of the target camera')
-    p_reg.add_argument('--storage', default='sqlite3', choices=('sqlite3', 'mcap'))
-    p_reg.add_argument('--copy-inputs', action='store_true', help='also copy every input message')
+    _register_options(p_reg)
     p_reg.add_argument('--start', type=float, help='seconds after the bag start')
     p_reg.add_argument('--end', type=float, help='seconds after the bag start')
-    p_reg.add_argument('--overwrite', action='store_true')
     p_reg.add_argument('--no-progress', action='store_true')
+    p_many = sub.add_parser(
+        'register-many',
+        help='register many bags on dask.distributed (a LocalCluster here, or --scheduler ADDRESS)',
+        description=(fleet.__doc__ or '').strip(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p_many.add_argument('inputs', nargs='+', help='bags, folders of bags, or text files listing bags')
+    p_many.add_argument('--out-dir', type=Path, required=True, help='one output bag per input, named after it')
+    p_many.add_argument('--scheduler', help='address of a running dask scheduler (tcp://host:8786); default: local')
+    p_many.add_argument('--workers', type=int, help='LocalCluster workers (default: one per core)')
+    _register_options(p_many)
+    p_many.add_argument('--no-progress', action='store_true')
     p_play = sub.add_parser('play', help='publish a bag into the live graph with /clock')
     p_play.add_argument('bag', type=Path)
     p_play.add_argument('--rate', type=float, default=1.0)
@@ -105,30 +144,33 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == 'info':
             print(info(args.bag))
         elif args.command == 'register':
-            chan_topics = dict(args.channel_topic)
             summary = register_bag(
                 args.input,
                 args.output,
-                values=_param_values(args.params_file, args.overrides),
-                topics={
-                    'depth': args.depth_topic,
-                    'depth_info': args.depth_info_topic,
-                    'rgb_info': args.rgb_info_topic,
-                    'rgb_image': args.rgb_topic,
-                    'channel_topics': chan_topics,
-                },
-                depth_calib=args.depth_calib,
-                rgb_calib=args.rgb_calib,
-                storage=args.storage,
-                copy_inputs=args.copy_inputs,
                 start_s=args.start,
                 end_s=args.end,
                 overwrite=args.overwrite,
                 progress=not args.no_progress,
-                output_transport=args.output_transport,
-                points=args.points,
+                **_register_kwargs(args),
             )
             print(summary.text())
+        elif args.command == 'register-many':
+            if args.workers is not None and args.workers < 1:
+                parser.error(f'--workers must be >= 1, got {args.workers}')
+            t0 = time.monotonic()
+            results = fleet.register_many(
+                args.inputs,
+                args.out_dir,
+                options=_register_kwargs(args),
+                overwrite=args.overwrite,
+                scheduler=args.scheduler,
+                workers=args.workers,
+                progress=not args.no_progress,
+            )
+            print(fleet.summary_table(results, time.monotonic() - t0))
+            print(f'summary: {args.out_dir / fleet.SUMMARY_NAME}')
+            if any(r.status == 'failed' for r in results):
+                return 1
         else:
             n = play(
                 args.bag, rate=args.rate, loop=args.loop, start_s=args.start, clock=not args.no_clock, wait_s=args.wait

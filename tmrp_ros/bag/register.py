@@ -31,6 +31,7 @@ from tmrp_ros.ros.params import Settings, validate
 from tmrp_ros.ros.points import POINT_FIELDS, PointCloudBuilder
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from pathlib import Path
 
 __all__ = ['OUTPUT_TRANSPORTS', 'Summary', 'Topics', 'register_bag']
@@ -73,7 +74,7 @@ class Summary:
 
 
 class _Progress:
-    def __init__(self, start_ns: int, end_ns: int, enabled: bool) -> None:
+    def __init__(self, start_ns: int, end_ns: int, enabled: bool | Callable[[int], None]) -> None:
         self.start, self.end, self.enabled = start_ns, end_ns, enabled
         self.t0 = time.monotonic()
         self.last = 0.0
@@ -83,6 +84,9 @@ class _Progress:
         if not self.enabled or (not final and now - self.last < 0.5):
             return
         self.last = now
+        if callable(self.enabled):  # register-many: the frames written so far, to the client's progress bar
+            self.enabled(frames)
+            return
         span = max(1, self.end - self.start)
         frac = min(1.0, max(0.0, (stamp_ns - self.start) / span))
         el = now - self.t0
@@ -109,9 +113,10 @@ def register_bag(
     start_s: float | None = None,
     end_s: float | None = None,
     overwrite: bool = False,
-    progress: bool = False,
+    progress: bool | Callable[[int], None] = False,
     output_transport: str = 'raw',
     points: bool = False,
+    registration_threads: int = 2,
 ) -> Summary:
     """
     Register a bag's depth frames (and channels) into the target camera; write the result as a ROS 2 bag.
@@ -130,11 +135,12 @@ def register_bag(
         start_s: skip messages before bag start + this many seconds.
         end_s: stop at bag start + this many seconds.
         overwrite: replace an existing output.
-        progress: print a progress bar on stderr.
+        progress: print a progress bar on stderr; a callable instead gets the frames written so far (every 0.5 s).
         output_transport: ``raw`` (sensor_msgs/Image) or ``compressedDepth`` (the ``compressed_depth.*``
             parameters: PNG or RVL) for the registered depth.
         points: also write ``<ns>/depth_registered/points`` (PointCloud2 x, y, z, rgb) from the RGB image nearest
             each depth stamp within ``rgb_max_offset``.
+        registration_threads: frames registered at once, numba on one thread each (register-many: 1 per bag).
 
     Raises:
         BagError: unreadable input, unknown topics, an existing output, a truncated or corrupted bag.
@@ -229,6 +235,7 @@ def register_bag(
                     end_s,
                     summary,
                     progress,
+                    registration_threads,
                 )
                 sink.call(writer.close)
             finally:
@@ -258,7 +265,8 @@ def _run(
     start_s: float | None,
     end_s: float | None,
     summary: Summary,
-    progress: bool,
+    progress: bool | Callable[[int], None],
+    registration_threads: int,
 ) -> None:
     want = {picked.depth, *picked.channels.values()}
     if picked.depth_info:
@@ -277,7 +285,7 @@ def _run(
     pending: collections.OrderedDict[int, dict[str, Any]] = collections.OrderedDict()
     reg_key: tuple[Any, ...] | None = None
     target_info: Any = None
-    registrar = Registrar()
+    registrar = Registrar(registration_threads)
     inflight: collections.deque[tuple[Any, ...]] = collections.deque()
     # RGB images seen so far (stamp, message), for --points: frames are written two behind the reading position,
     # so an RGB image logged just after its depth frame is still found

@@ -143,6 +143,10 @@ def _register_task(src: str, dst: str, options: dict[str, Any], numba_threads: i
 
     result = BagResult(bag=src, output=dst, status='done', worker=str(worker.address))
     start = time.monotonic()
+    if Path(dst).exists() and not options.get('overwrite'):
+        # a rerun of a task whose worker died after completing the output (the rename is the last step)
+        result.reason = 'completed by an earlier attempt'
+        return dataclasses.asdict(result)
     try:
         summary = register_bag(Path(src), Path(dst), progress=report, registration_threads=1, **options)
     except (TmrpError, OSError) as err:

@@ -241,10 +241,10 @@ def register_bag(
             finally:
                 sink.close()
         summary.seconds = time.monotonic() - t_start
-        if dst.exists():
-            shutil.rmtree(dst) if dst.is_dir() else dst.unlink()
+        if dst.exists():  # renamed away first: a process killed here leaves no half-deleted output under dst
+            dst.rename(staging / f'{dst.name}.replaced')
         tmp.rename(dst)
-        staging.rmdir()
+        shutil.rmtree(staging)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise

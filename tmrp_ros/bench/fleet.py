@@ -6,7 +6,8 @@
 ``python -m tmrp_ros.bench.fleet [--bags 8] [--frames 30] [--experiment 1] [--workers 2] [--repeats 2]`` writes
 ``--bags`` synthetic bags (16UC1 depth + camera_infos, sqlite3) into a temporary folder, then, in rounds that
 alternate the order, times (a) ``tmrp_bag register`` run as a command for each bag in turn, as a user would, and
-(b) one ``tmrp_bag register-many`` command over the folder (both include their process start-up). It prints the
+(b) ``register_bag`` called for each bag in turn in this process (no start-up per bag) and (c) one
+``tmrp_bag register-many`` command over the folder (commands include their process start-up). It prints the
 median wall time of each, the ratio, that the outputs are identical, and where a bag's time goes, measured in this
 process on one bag: reading (open + deserialize), registering (the core, one thread) and writing (serialize + store).
 """
@@ -110,7 +111,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     configure_threading()
     keep_large_allocations()
+    from tmrp_ros.bag.register import register_bag
+    from tmrp_ros.core import warm_up
+    from tmrp_ros.ros.params import load_yaml
     from tmrp_ros.testing import write_synthetic_bag
+
+    warm_up(('zbuffer',))
+    values = load_yaml(config_path('synthetic.yaml'))
 
     src_size, dst_size = SIZES[args.experiment]
     tmp = Path(tempfile.mkdtemp(prefix='tmrp_fleet_bench_'))
@@ -122,10 +129,12 @@ def main(argv: list[str] | None = None) -> int:
         for k in range(args.bags):
             write_synthetic_bag(bags / f'bag{k}', frames=args.frames, source_size=src_size, target_size=dst_size,
                                 with_ir=False)  # fmt: skip
-        times: dict[str, list[float]] = {'sequential': [], 'register-many': []}
+        times: dict[str, list[float]] = {'sequential': [], 'in-process': [], 'register-many': []}
         digests: dict[str, str] = {}
         for r in range(args.repeats):
-            order = ['sequential', 'register-many'] if r % 2 == 0 else ['register-many', 'sequential']
+            order = ['sequential', 'in-process', 'register-many']
+            if r % 2:
+                order.reverse()
             for mode in order:
                 out = tmp / f'out_{mode}'
                 shutil.rmtree(out, ignore_errors=True)
@@ -135,6 +144,9 @@ def main(argv: list[str] | None = None) -> int:
                     for bag in sorted(bags.iterdir()):
                         cmd = [*exe, 'register', str(bag), str(out / bag.name), *params, '--no-progress']
                         subprocess.run(cmd, check=True, capture_output=True)
+                elif mode == 'in-process':
+                    for bag in sorted(bags.iterdir()):
+                        register_bag(bag, out / bag.name, values=values)
                 else:
                     cmd = [*exe, 'register-many', str(bags), '--out-dir', str(out), *params, '--no-progress']
                     subprocess.run([*cmd, '--workers', str(args.workers)], check=True, capture_output=True)
@@ -148,13 +160,18 @@ def main(argv: list[str] | None = None) -> int:
         shutil.rmtree(tmp, ignore_errors=True)
     frames = args.bags * args.frames
     seq, many = statistics.median(times['sequential']), statistics.median(times['register-many'])
+    one = statistics.median(times['in-process'])
     print(
         f'tmrp_bag register-many: {args.bags} bags x {args.frames} frames, {src_size[0]}x{src_size[1]} -> '
         f'{dst_size[0]}x{dst_size[1]}, {args.workers} workers, medians over {args.repeats} rounds'
     )
     print(f'  one after another (tmrp_bag register per bag) {seq:7.1f} s  {frames / seq:6.1f} frames/s')
+    print(f'  one after another in one process (register_bag) {one:5.1f} s  {frames / one:6.1f} frames/s')
     print(f'  register-many (LocalCluster)                  {many:7.1f} s  {frames / many:6.1f} frames/s')
-    print(f'  speed-up {seq / many:.2f}x; outputs identical: {digests["sequential"] == digests["register-many"]}')
+    same = digests['sequential'] == digests['register-many'] == digests['in-process']
+    print(
+        f'  speed-up {seq / many:.2f}x against register per bag, {one / many:.2f}x against one process; identical: {same}'
+    )
     print(
         f'  per frame of one bag, in this process: read {stages["read"]:.1f} ms, register (1 thread) '
         f'{stages["register"]:.1f} ms, write {stages["write"]:.1f} ms'

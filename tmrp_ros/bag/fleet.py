@@ -125,7 +125,10 @@ def _register_task(src: str, dst: str, options: dict[str, Any], numba_threads: i
     from tmrp_ros.process.memory import keep_large_allocations
     from tmrp_ros.process.threads import configure_threading
 
-    configure_threading()  # before this worker's first kernel (a no-op when its threads have started)
+    configure_threading()  # before this worker's first kernel (a no-op when its threads have started or it is set)
+    # the worker process moves image-sized buffers as the tmrp_bag command does: keep them in the heap. Measured, 8
+    # bags x 60 frames at #1 on 2 workers: 9.4 s with this call, 11.7 s without, 13.3 s with the same thresholds as
+    # glibc's MALLOC_*_THRESHOLD_ variables in the workers' environment instead
     keep_large_allocations()
     import numba
 
@@ -267,10 +270,7 @@ def _run_on_dask(
             host='127.0.0.1',
             dashboard_address=None,
             silence_logs=logging.ERROR,
-            env={
-                'NUMBA_NUM_THREADS': str(numba_threads),
-                'OMP_WAIT_POLICY': os.environ.get('OMP_WAIT_POLICY', 'PASSIVE'),
-            },
+            env=_worker_env(numba_threads),
         )
         client = Client(cluster)
     else:
@@ -310,6 +310,14 @@ def _run_on_dask(
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _worker_env(numba_threads: int) -> dict[str, str]:
+    """The LocalCluster workers' environment: numba's threads and libgomp's passive wait (unless the user set one)."""
+    return {
+        'NUMBA_NUM_THREADS': str(numba_threads),
+        'OMP_WAIT_POLICY': os.environ.get('OMP_WAIT_POLICY', 'PASSIVE'),
+    }
 
 
 class _Bar:

@@ -5,7 +5,10 @@ Core benchmark: per-frame time and peak memory of each registration method at th
 
 ``python -m tmrp_ros.bench`` runs every (experiment, method) in a fresh child process, so that each peak RSS is
 that method's own; each child also times OpenCV's ``cv2.registerDepth`` (a plain splat) on the same input, in the
-same process, and prints the ratio. ``--quality`` adds the fill and error figures of each method on the ray-cast
+same process, and prints the ratio, and librealsense's ``rs.align`` (pyrealsense2 through ``software_device``, an
+optional extra: the column says so when it is missing) on the same scene with cameras it can represent (no lens
+distortion; it writes the depth camera's Z), interleaved frame by frame with this method on those same cameras, so
+the ratio is like for like. ``--quality`` adds the fill and error figures of each method on the ray-cast
 ground truth of experiment #1. Kernels are compiled once (numba cache) and warmed before timing.
 
 ``--load`` measures what a shared robot computer does to each method: in each child, the quiet 1-thread time, the
@@ -167,14 +170,13 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
     import numpy as np
 
     from tmrp_ros.core import Registration, warm_up
-    from tmrp_ros.core.synthetic import camera_pair, render_frame
+    from tmrp_ros.core.synthetic import render_frame
 
     warm_up((method,))
-    src_size, dst_size = EXPERIMENTS[experiment]
-    source, target, t = camera_pair(src_size, dst_size)
+    source, target, t, cal = _setup(experiment)  # k4a: the real Azure Kinect calibration, NFOV_UNBINNED -> 720P
     depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
     rss_before = _rss_mib()
-    reg = Registration(source, target, t, method)  # type: ignore[arg-type]
+    reg = cal.registration(method) if cal is not None else Registration(source, target, t, method)  # type: ignore[arg-type]
     if load:
         return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames)}
     times = frame_times(reg, depth_frames, frames)
@@ -192,7 +194,9 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
             (target.width, target.height),
         )
         cv_times.append(time.perf_counter() - t0)
+    rs_figures = _rs_align_times(experiment, method, frames)
     return {
+        **rs_figures,
         'experiment': experiment,
         'method': method,
         'median_ms': 1000 * statistics.median(times),
@@ -202,6 +206,38 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
         'rss_peak_mib': rss_peak,
         'threads': __import__('numba').get_num_threads(),
     }
+
+
+def _rs_align_times(experiment: str, method: str, frames: int) -> dict[str, Any]:
+    """rs.align and this method on the experiment's scene without lens distortion, alternating frame by frame."""
+    from tmrp_ros.bench.rs_align import RsAlign, available
+    from tmrp_ros.core import Registration
+    from tmrp_ros.core.synthetic import camera_pair, render_frame
+
+    reason = available()
+    if reason is not None:
+        return {'rs_note': 'pyrealsense2 not installed'}
+    src_size, dst_size = EXPERIMENTS[experiment]
+    source, target, t = camera_pair(src_size, dst_size, distorted=False)
+    depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
+    reg = Registration(source, target, t, method)  # type: ignore[arg-type]
+    align = RsAlign(source, target, t)
+    try:
+        reg.register(depth_frames[0])
+        align.align(depth_frames[0])
+        ours, theirs = [], []
+        for k in range(frames):
+            depth = depth_frames[k % 4]
+            t0 = time.perf_counter()
+            reg.register(depth)
+            t1 = time.perf_counter()
+            align.align(depth)
+            t2 = time.perf_counter()
+            ours.append(t1 - t0)
+            theirs.append(t2 - t1)
+    finally:
+        align.close()
+    return {'rs_ms': 1000 * statistics.median(theirs), 'ours_undistorted_ms': 1000 * statistics.median(ours)}
 
 
 def _quality() -> list[dict[str, Any]]:
@@ -263,6 +299,11 @@ def main(argv: list[str] | None = None) -> int:
         f'process (peak RSS is that process), threading {args.threading}'
         + ('' if args.load else ', cv2.registerDepth timed in the same process')
     )
+    if not args.load:
+        print(
+            "rs.align (librealsense, one thread) and 'undist ms' (this method) alternate frame by frame on the same "
+            'scene with undistorted cameras (rs.align ignores the lens models used here) and count its depth-axis Z'
+        )
     if args.load:
         print('load: one core taken by an unrelated spinning process; x1 = loaded / quiet 1-thread (goal <= 1.25)')
         header = (
@@ -272,7 +313,7 @@ def main(argv: list[str] | None = None) -> int:
     else:
         header = (
             f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cv2 ms":>8} '
-            f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7}'
+            f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7} {"undist ms":>9} {"rs.align":>8} {"ours/rs":>7}'
         )
     print(header)
     for exp in args.experiments:
@@ -298,10 +339,14 @@ def main(argv: list[str] | None = None) -> int:
                     flush=True,
                 )
                 continue
+            if 'rs_ms' in r:
+                rs = f' {r["ours_undistorted_ms"]:9.2f} {r["rs_ms"]:8.2f} {r["ours_undistorted_ms"] / r["rs_ms"]:7.2f}'
+            else:
+                rs = f'  ({r.get("rs_note", "no rs.align")})'
             print(
                 f'{exp:>3} {size:>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} '
                 f'{r["cv2_median_ms"]:8.1f} {r["cv2_median_ms"] / r["median_ms"]:8.1f} '
-                f'{r["rss_peak_mib"]:8.0f} {r["rss_before_mib"]:7.0f}',
+                f'{r["rss_peak_mib"]:8.0f} {r["rss_before_mib"]:7.0f}' + rs,
                 flush=True,
             )
     if args.quality:

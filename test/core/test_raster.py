@@ -12,7 +12,7 @@ import pytest
 from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
 from tmrp_ros.core.backends import MeshBackend
-from tmrp_ros.core.kernels import zbuffer
+from tmrp_ros.core.kernels import zbuffer, zbuffer_channels
 from tmrp_ros.core.tmrp import band_rows_for
 
 
@@ -62,6 +62,50 @@ def test_cell_pass_equals_per_triangle_path_on_jittered_meshes(seed: int, pitch:
     with_channel = _zbuffer(u, v, z, (height, width), 1)
     assert np.isfinite(depth_only).mean() > 0.5
     np.testing.assert_array_equal(depth_only, with_channel)  # NaN where empty, on both
+
+
+def _with_channels(
+    kernel: object, u: np.ndarray, v: np.ndarray, z: np.ndarray, vals: np.ndarray, nearest: np.ndarray,
+    size: tuple[int, int], ratio: float,
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    height, width = size
+    band_rows, threads = band_rows_for(height)
+    band_izbuf = np.full((threads, band_rows, width), np.nan, np.float32)
+    out = np.empty((height, width), np.float32)
+    chan_out = np.full((vals.shape[0], height, width), 7.0, np.float32)
+    args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, chan_out, np.empty((0, 0), np.uint16), out)
+    kernel(*args)  # type: ignore[operator]
+    return out, chan_out
+
+
+@pytest.mark.parametrize('seed', range(4))
+@pytest.mark.parametrize('pitch', [0.7, 3.0, 13.0])
+@pytest.mark.parametrize('ratio', [0.05, np.inf])
+def test_deferred_channels_equal_the_per_triangle_channel_path(seed: int, pitch: float, ratio: float) -> None:
+    """
+    raster_zbuffer_channels (surfaces first, each channel once per pixel from its winning triangle) gives the bits of
+    raster_zbuffer's per-triangle channel path: linear and nearest channels, ties, steep triangles (ratio inf with
+    depths that vary a lot), cells larger than the cell pass, invalid corners, the border.
+    """
+    rng = np.random.default_rng(100 + seed)
+    height, width = 40, 64
+    hs, ws = int(height / pitch) + 3, int(width / pitch) + 3
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    u = ii * pitch - 2.0 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    v = jj * pitch - 1.5 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    u = np.where(rng.random((hs, ws)) < 0.3, np.round(u), u)
+    v = np.where(rng.random((hs, ws)) < 0.3, np.round(v), v)
+    z = 1.0 + (2.0 if np.isinf(ratio) else 0.02) * rng.random((hs, ws))
+    z[rng.random((hs, ws)) < 0.1] = 1.0  # equal depths: ties between overlapping triangles
+    u[rng.random((hs, ws)) < 0.08] = np.nan
+    v[np.isnan(u)] = np.nan
+    vals = rng.random((3, hs, ws)).astype(np.float32) * 1000
+    nearest = np.array([False, True, False])
+    want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)
+    got_depth, got = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio)
+    assert np.isfinite(want).mean() > 0.4
+    np.testing.assert_array_equal(got_depth, want_depth)
+    np.testing.assert_array_equal(got, want)  # NaN where empty, on both
 
 
 LENSES = {

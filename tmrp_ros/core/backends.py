@@ -26,7 +26,7 @@ import numpy as np
 
 from tmrp_ros.core.errors import CalibrationError, InputError
 from tmrp_ros.core.k4a_lens import K4aIntrinsics, xy_table
-from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer
+from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer, zbuffer_channels
 from tmrp_ros.core.kernels import k4a as k4a_kernels
 from tmrp_ros.core.tmrp import TmrpScratch, band_rows_for
 
@@ -209,7 +209,10 @@ class ZbufferBackend(_BandBackend):
         out_m: NDArray[np.float32],
     ) -> None:
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-        zbuffer.raster_zbuffer(
+        # channels: the deferred kernel (each channel once per pixel, from the triangle that won it); the same bits
+        # as raster_zbuffer's per-triangle channel path at 0.8x its time or better (kernels.zbuffer)
+        kernel = zbuffer_channels.raster_zbuffer_channels if names else zbuffer.raster_zbuffer
+        kernel(
             self.u,
             self.v,
             self.z,

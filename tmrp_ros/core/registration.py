@@ -245,15 +245,19 @@ def warm_up(
     methods: tuple[str, ...] = METHODS,
     progress: Callable[[str], None] | None = None,
     heartbeat_s: float = 10.0,
+    channels: bool | None = None,
 ) -> float:
     """
     Compile (or load from numba's cache) every kernel of the given methods, on a tiny frame; returns the seconds.
 
     Covers uint16 and float32 depth, distorted and undistorted lenses, and uint8/uint16/float32 channels with both
     interpolations, so that the first real frame runs at full speed. With an empty cache the default method
-    (zbuffer) compiles in about 33 s on our 2-core machine, tmrp in about 43 s more, splat and k4a in 2-7 s;
+    (zbuffer) compiles in about 36 s on our 2-core machine (its channel kernel 49 s, 78 s both), tmrp in about 43 s
+    more, splat and k4a in 2-7 s;
     from the cache each loads in well under a second. progress, when given, gets a line before each method and
-    dtype, every heartbeat_s seconds while it compiles, and when it is ready.
+    dtype, every heartbeat_s seconds while it compiles, and when it is ready. channels: True compiles only what
+    frames with channels run, False only depth alone (zbuffer has a kernel for each: a node knows which it needs),
+    None both.
 
     Raises:
         InputError: an unknown method.
@@ -291,7 +295,10 @@ def warm_up(
                 for target in (dst, plain):
                     for interp in INTERPOLATIONS:
                         reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
-                        reg.register(depth, used)  # without channels the kernels take the same types
+                        if channels is not False:
+                            reg.register(depth, used)
+                        if channels is not True:
+                            reg.register(depth)  # zbuffer: depth alone and with channels are two kernels
     return time.monotonic() - t_all
 
 

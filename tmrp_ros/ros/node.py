@@ -150,7 +150,7 @@ class RegisterNode(Node):
         self._compiling: dict[str, threading.Thread] = {}
         self._serving = str(v['method'])
         self._background_ok = concurrent_launches_safe()  # two threads may launch kernels at once (not workqueue)
-        seconds = warm_up((self._serving,), progress=self._log_info)
+        seconds = warm_up((self._serving,), progress=self._log_info, channels=bool(self._settings.channels))
         self._ready.add(self._serving)
         self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
         if any(self._settings.transport(i) != 'raw' for i in ('depth', 'rgb', *self._settings.channels)):
@@ -270,7 +270,7 @@ class RegisterNode(Node):
 
             def run() -> None:
                 try:
-                    seconds = warm_up((method,), progress=self._log_info)
+                    seconds = warm_up((method,), progress=self._log_info, channels=bool(self._settings.channels))
                 except Exception as err:  # a compile failure must not take the node down
                     with self._lock:
                         self._compiling.pop(method, None)  # a later set of the parameter tries again
@@ -293,7 +293,7 @@ class RegisterNode(Node):
             ready = method in self._ready
         if not ready and not self._background_ok:
             self.get_logger().info(f'method {method}: compiling its kernels on the worker (workqueue threading layer)')
-            warm_up((method,), progress=self._log_info)
+            warm_up((method,), progress=self._log_info, channels=bool(self._settings.channels))
             with self._lock:
                 self._ready.add(method)
             ready = True

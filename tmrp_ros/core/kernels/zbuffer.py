@@ -3,9 +3,13 @@
 """
 The z-buffer rasterizer: the source mesh drawn into the target raster, nearest surface per pixel.
 
-Perspective-correct: 1/Z (and channel/Z) are planes in the target image. Without channels a cell's triangles are
-drawn together in fixed-width vector passes (the cell pass), with channels or when larger one by one; both paths
-give the same bits. Mesh, edge and band conventions: :mod:`._edges`.
+Perspective-correct: 1/Z (and channel/Z) are planes in the target image. raster_zbuffer draws a cell's triangles
+together in fixed-width vector passes (the cell pass), or one by one when a cell is larger (and, with channels,
+always: its per-triangle channel path, kept as the reference the tests hold raster_zbuffer_channels to); both paths
+give the same bits. raster_zbuffer_channels, which the zbuffer backend runs for frames with channels, draws the
+surfaces as the depth-only kernel does, remembering which triangle won each pixel, then evaluates each channel once
+per pixel from that triangle's planes: the same bits as the per-triangle path, 0.8x its time at #1. Mesh, edge and
+band conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations
@@ -271,23 +275,15 @@ def _setup_z(
     return True
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
-def _draw_cell_z(
-    t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, y0: int, izbuf: np.ndarray, rb: np.ndarray
-) -> None:
+@njit(cache=True, nogil=True, inline='always')
+def _cell_rows(
+    t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, width: int, rb: np.ndarray
+) -> tuple[int, int]:
     """
-    Draw the n_tri (1 or 2) depth-only, not steep triangles set up in t, ti, whose union fits CELL_ROWS x CELL_LANES.
+    The cell pass's row bounds and split row planes of all rows into rb (see _draw_cell_z); returns (xw, q).
 
-    x0 is the union's first column and ya..yb its rows (the caller has them from its fit test). izbuf is the band's
-    1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the
-    max and min of its edges' crossings (the closed, crack-free test of _draw_z: x >= crossing is
-    x >= ceil(crossing) for integer x), and takes max(izbuf, its float32 1/Z step from the row's first column, see
-    STEEP_RATIO): bit-identical to _draw_z. rb is (8 * CELL_ROWS,) float32 scratch. The bounds (as integers, exact
-    in float32) and split row planes of all rows are computed in one vectorized float64 pass (half of CELL_ROWS when
-    the cell is that low); each row is then one float32 pass of CELL_LANES lanes (a narrower pass measured slower:
-    LLVM unrolls it instead of vectorizing it).
+    xw is the window's first column, q the slot of the second triangle (0 when there is one).
     """
-    width = izbuf.shape[1]
     q = 1 if n_tri == 2 else 0
     xw = min(x0, width - CELL_LANES)
     fxw = float(xw)
@@ -315,6 +311,27 @@ def _draw_cell_z(
         rb[3 * CELL_ROWS + r] = math.floor(hi2 - fxw)
         rb[4 * CELL_ROWS + r], rb[5 * CELL_ROWS + r] = _row_start(t[0, 15], t[0, 16], t[0, 17], fy, ti[0, 0])
         rb[6 * CELL_ROWS + r], rb[7 * CELL_ROWS + r] = _row_start(t[q, 15], t[q, 16], t[q, 17], fy, ti[q, 0])
+    return xw, q
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_cell_z(
+    t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, y0: int, izbuf: np.ndarray, rb: np.ndarray
+) -> None:
+    """
+    Draw the n_tri (1 or 2) depth-only, not steep triangles set up in t, ti, whose union fits CELL_ROWS x CELL_LANES.
+
+    x0 is the union's first column and ya..yb its rows (the caller has them from its fit test). izbuf is the band's
+    1/Z buffer, row 0 = target row y0. Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi the
+    max and min of its edges' crossings (the closed, crack-free test of _draw_z: x >= crossing is
+    x >= ceil(crossing) for integer x), and takes max(izbuf, its float32 1/Z step from the row's first column, see
+    STEEP_RATIO): bit-identical to _draw_z. rb is (8 * CELL_ROWS,) float32 scratch. The bounds (as integers, exact
+    in float32) and split row planes of all rows are computed in one vectorized float64 pass (half of CELL_ROWS when
+    the cell is that low); each row is then one float32 pass of CELL_LANES lanes (a narrower pass measured slower:
+    LLVM unrolls it instead of vectorizing it).
+    """
+    width = izbuf.shape[1]
+    xw, q = _cell_rows(t, ti, n_tri, x0, ya, yb, width, rb)
     gx1 = np.float32(t[0, 17])
     gx2 = np.float32(t[q, 17])
     d1 = np.float32(xw - ti[0, 0])
@@ -337,6 +354,59 @@ def _draw_cell_z(
             p = max(p1, p2)
             ux = np.uint64(xw + k)
             izbuf[uy, ux] = max(izbuf[uy, ux], p)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _cell_drops(u: np.ndarray, v: np.ndarray, z: np.ndarray, j: int, i: int, y0: int, y1: int) -> tuple[int, int]:
+    """
+    The triangles of source cell (i, j) as the corners they drop: (-1, -1) when it draws nothing in rows y0..y1.
+
+    A full cell is split along the diagonal whose end depths differ least, (2, 1) or (3, 0); a cell with one invalid
+    corner gives that one triangle, (missing, -1); fewer than three valid corners, none.
+    """
+    u0 = u[j, i]
+    u1 = u[j, i + 1]
+    u2 = u[j + 1, i]
+    u3 = u[j + 1, i + 1]
+    v0 = v[j, i]
+    v1 = v[j, i + 1]
+    v2 = v[j + 1, i]
+    v3 = v[j + 1, i + 1]
+    n_valid = 0
+    missing = -1
+    vmin = np.inf
+    vmax = -np.inf
+    if not math.isnan(u0):
+        n_valid += 1
+        vmin = min(vmin, v0)
+        vmax = max(vmax, v0)
+    else:
+        missing = 0
+    if not math.isnan(u1):
+        n_valid += 1
+        vmin = min(vmin, v1)
+        vmax = max(vmax, v1)
+    else:
+        missing = 1
+    if not math.isnan(u2):
+        n_valid += 1
+        vmin = min(vmin, v2)
+        vmax = max(vmax, v2)
+    else:
+        missing = 2
+    if not math.isnan(u3):
+        n_valid += 1
+        vmin = min(vmin, v3)
+        vmax = max(vmax, v3)
+    else:
+        missing = 3
+    if n_valid < 3 or vmax < y0 or vmin > y1:
+        return -1, -1
+    if n_valid == 3:
+        return missing, -1
+    if abs(z[j, i] - z[j + 1, i + 1]) <= abs(z[j, i + 1] - z[j + 1, i]):
+        return 2, 1
+    return 3, 0
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -395,54 +465,9 @@ def raster_zbuffer(
                 if hi[j, blk] < y0 or lo[j, blk] > y1:
                     continue
                 for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
-                    u0 = u[j, i]
-                    u1 = u[j, i + 1]
-                    u2 = u[j + 1, i]
-                    u3 = u[j + 1, i + 1]
-                    v0 = v[j, i]
-                    v1 = v[j, i + 1]
-                    v2 = v[j + 1, i]
-                    v3 = v[j + 1, i + 1]
-                    n_valid = 0
-                    missing = -1
-                    vmin = np.inf
-                    vmax = -np.inf
-                    if not math.isnan(u0):
-                        n_valid += 1
-                        vmin = min(vmin, v0)
-                        vmax = max(vmax, v0)
-                    else:
-                        missing = 0
-                    if not math.isnan(u1):
-                        n_valid += 1
-                        vmin = min(vmin, v1)
-                        vmax = max(vmax, v1)
-                    else:
-                        missing = 1
-                    if not math.isnan(u2):
-                        n_valid += 1
-                        vmin = min(vmin, v2)
-                        vmax = max(vmax, v2)
-                    else:
-                        missing = 2
-                    if not math.isnan(u3):
-                        n_valid += 1
-                        vmin = min(vmin, v3)
-                        vmax = max(vmax, v3)
-                    else:
-                        missing = 3
-                    if n_valid < 3 or vmax < y0 or vmin > y1:
+                    drops = _cell_drops(u, v, z, j, i, y0, y1)
+                    if drops[0] < 0 and drops[1] < 0:
                         continue
-                    z0 = z[j, i]
-                    z1 = z[j, i + 1]
-                    z2 = z[j + 1, i]
-                    z3 = z[j + 1, i + 1]
-                    if n_valid == 3:
-                        drops = (missing, -1)
-                    elif abs(z0 - z3) <= abs(z1 - z2):
-                        drops = (2, 1)
-                    else:
-                        drops = (3, 0)
                     n_tri = 0
                     any_steep = False
                     for drop in drops:

@@ -102,7 +102,9 @@ def test_deferred_channels_equal_the_per_triangle_channel_path(seed: int, pitch:
     vals = rng.random((3, hs, ws)).astype(np.float32) * 1000
     nearest = np.array([False, True, False])
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)
-    got_depth, got = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio)
+    got_depth, got = _with_channels(
+        zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio
+    )
     assert np.isfinite(want).mean() > 0.4
     np.testing.assert_array_equal(got_depth, want_depth)
     np.testing.assert_array_equal(got, want)  # NaN where empty, on both

@@ -246,6 +246,7 @@ def warm_up(
     progress: Callable[[str], None] | None = None,
     heartbeat_s: float = 10.0,
     channels: bool | None = None,
+    interpolations: tuple[str, ...] = INTERPOLATIONS,
 ) -> float:
     """
     Compile (or load from numba's cache) every kernel of the given methods, on a tiny frame; returns the seconds.
@@ -257,7 +258,8 @@ def warm_up(
     from the cache each loads in well under a second. progress, when given, gets a line before each method and
     dtype, every heartbeat_s seconds while it compiles, and when it is ready. channels: True compiles only what
     frames with channels run, False only depth alone (zbuffer has a kernel for each: a node knows which it needs),
-    None both.
+    None both; interpolations: the channel interpolations to compile for (zbuffer's linear and nearest channels
+    run different kernels).
 
     Raises:
         InputError: an unknown method.
@@ -293,7 +295,7 @@ def warm_up(
         for label, depth in depths.items():
             with _Heartbeat(f'{method} ({label})', progress, heartbeat_s):
                 for target in (dst, plain):
-                    for interp in INTERPOLATIONS:
+                    for interp in interpolations or INTERPOLATIONS:
                         reg = Registration(src, target, t, method, channel_interpolation=interp)  # type: ignore[arg-type]
                         if channels is not False:
                             reg.register(depth, used)

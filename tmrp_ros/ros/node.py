@@ -150,7 +150,7 @@ class RegisterNode(Node):
         self._compiling: dict[str, threading.Thread] = {}
         self._serving = str(v['method'])
         self._background_ok = concurrent_launches_safe()  # two threads may launch kernels at once (not workqueue)
-        seconds = warm_up((self._serving,), progress=self._log_info, channels=bool(self._settings.channels))
+        seconds = self._warm(self._serving)
         self._ready.add(self._serving)
         self.get_logger().info(f'{self._serving} kernels ready in {seconds:.1f} s')
         if any(self._settings.transport(i) != 'raw' for i in ('depth', 'rgb', *self._settings.channels)):
@@ -219,6 +219,12 @@ class RegisterNode(Node):
             f'camera with method {v["method"]}; channels: {list(self._settings.channels) or "none"}'
         )
 
+    def _warm(self, method: str) -> float:
+        """Compile (or load) what this node's frames run: the method, with or without channels, their interpolations."""
+        modes = tuple(sorted(set(self._settings.interpolation.values()))) or ('linear',)
+        channels = bool(self._settings.channels)
+        return warm_up((method,), progress=self._log_info, channels=channels, interpolations=modes)
+
     def _input_type(self, image_input: str, topic: str) -> tuple[type, str]:
         """The message type and topic of an image input by its transport (image_transport's subtopic names)."""
         transport = self._settings.transport(image_input)
@@ -270,7 +276,7 @@ class RegisterNode(Node):
 
             def run() -> None:
                 try:
-                    seconds = warm_up((method,), progress=self._log_info, channels=bool(self._settings.channels))
+                    seconds = self._warm(method)
                 except Exception as err:  # a compile failure must not take the node down
                     with self._lock:
                         self._compiling.pop(method, None)  # a later set of the parameter tries again
@@ -293,7 +299,7 @@ class RegisterNode(Node):
             ready = method in self._ready
         if not ready and not self._background_ok:
             self.get_logger().info(f'method {method}: compiling its kernels on the worker (workqueue threading layer)')
-            warm_up((method,), progress=self._log_info, channels=bool(self._settings.channels))
+            self._warm(method)
             with self._lock:
                 self._ready.add(method)
             ready = True

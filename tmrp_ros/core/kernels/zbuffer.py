@@ -5,11 +5,10 @@ The z-buffer rasterizer: the source mesh drawn into the target raster, nearest s
 
 Perspective-correct: 1/Z (and channel/Z) are planes in the target image. raster_zbuffer draws a cell's triangles
 together in fixed-width vector passes (the cell pass), or one by one when a cell is larger (and, with channels,
-always: its per-triangle channel path, kept as the reference the tests hold raster_zbuffer_channels to); both paths
-give the same bits. raster_zbuffer_channels, which the zbuffer backend runs for frames with channels, draws the
-surfaces as the depth-only kernel does, remembering which triangle won each pixel, then evaluates each channel once
-per pixel from that triangle's planes: the same bits as the per-triangle path, 0.8x its time at #1. Mesh, edge and
-band conventions: :mod:`._edges`.
+always: its per-triangle channel path, which the backend runs for sets with a nearest channel and the tests hold
+:mod:`.zbuffer_channels` to); both paths give the same bits. Linear channels go to
+:func:`.zbuffer_channels.raster_zbuffer_channels`: the surfaces as here, then each channel once per pixel. Mesh, edge
+and band conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations

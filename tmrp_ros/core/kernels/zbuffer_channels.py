@@ -7,7 +7,9 @@ raster_zbuffer_channels draws the surfaces as the depth-only kernel does (:mod:`
 one), each drawn triangle storing its planes in a per-thread table and each pixel the id of the triangle that won
 it (first writer wins ties, as there); _finish_channels then evaluates every channel once per pixel from that
 triangle's row. The same operations as drawing each channel with each triangle (raster_zbuffer's per-triangle
-channel path, which the tests hold this kernel to, bit for bit), without the overdraw. Conventions: :mod:`._edges`.
+channel path, which the tests hold this kernel to, bit for bit), without the overdraw. The zbuffer backend runs it
+for sets of linear channels (0.8x the per-triangle path's time at #1); with a nearest channel the per-pixel pick of
+the vertex costs as much as it saves, and raster_zbuffer draws those. Conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations

@@ -93,6 +93,22 @@ BAD_ARGUMENTS = [
 ]
 
 
+#: python -m tools that are not console scripts
+BAD_MODULE_ARGUMENTS = [
+    ('tmrp_ros.bench.fleet:main', ['--bags', 'x'], ('--bags', 'x')),
+    ('tmrp_ros.bench.fleet:main', ['--experiment', '3'], ('--experiment', '3')),
+]
+
+
+@pytest.mark.parametrize(
+    ('target', 'args', 'words'), BAD_MODULE_ARGUMENTS, ids=[' '.join(a[1]) for a in BAD_MODULE_ARGUMENTS]
+)
+def test_python_m_tools_refuse_bad_arguments_in_one_line(
+    tmp_path: Path, target: str, args: list[str], words: tuple[str, ...]
+) -> None:
+    _one_line_error(_call(target, args, cwd=tmp_path), *words)
+
+
 @pytest.mark.parametrize(('name', 'args', 'words'), BAD_ARGUMENTS, ids=[' '.join(a[1]) for a in BAD_ARGUMENTS])
 def test_bad_arguments_get_one_line_and_status_2(
     tmp_path: Path, name: str, args: list[str], words: tuple[str, ...]

@@ -34,6 +34,9 @@ BAD_START = [
     (['-p', 'extrinsic.rotation:=[0.0, 1.0]'], ('extrinsic.rotation', 'quaternion')),
     (['-p', 'depth_camera_info_url:=file:///no/such.yaml'], ('depth_camera_info_url', '/no/such.yaml')),
     (['-p', 'queue_size'], ('cannot start',)),
+    (['-p', 'image_transport:=zstd'], ('image_transport', 'zstd', 'compressed')),
+    (['-p', 'compressed_depth.png_level:=12'], ('compressed_depth.png_level', '12')),
+    (['-p', "channels:=['ir']", '-p', "channel_image_transport:=['jpeg']"], ('channel_image_transport', 'jpeg')),
 ]
 
 

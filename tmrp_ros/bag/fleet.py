@@ -303,7 +303,7 @@ def _run_on_dask(
                 results[k] = BagResult(
                     bag=str(bags[k]), output=str(outputs[k]), status='failed', reason=f'{type(err).__name__}: {err}'
                 )
-            bar.finish(k, results[k])
+            bar.finish(results[k])
         bar.close()
         client.unsubscribe_topic(_TOPIC)
     finally:
@@ -338,7 +338,7 @@ class _Bar:
             self.frames[msg['bag']] = int(msg['frames'])
             self._show()
 
-    def finish(self, k: int, result: BagResult) -> None:
+    def finish(self, result: BagResult) -> None:
         self.done += 1
         self.frames[Path(result.output).name] = result.frames_out
         self._show(force=True)

@@ -212,7 +212,7 @@ def register_bag(
                     info=add(f'{ns}/depth_registered/camera_info', INFO),
                     channels={name: add(f'{ns}/{name}_registered/image', IMAGE) for name in picked.channels},
                     points=add(f'{ns}/depth_registered/points', POINTS) if points else None,
-                    compressed=CompressedDepthConfig(**settings.compressed_depth_options) if compressed else None,
+                    compressed=settings.compressed_depth if compressed else None,
                     units_m=units_m,
                 )
                 copies: dict[int, Any] = {}

@@ -61,7 +61,7 @@ _DEFAULT_MAX_PIXELS = 50_000_000
 
 @dataclasses.dataclass(frozen=True)
 class CompressedDepthConfig:
-    """The publisher's settings (compressed_depth_image_transport's parameters and defaults)."""
+    """The publisher's settings (compressed_depth_image_transport's parameters and defaults, our ``compressed_depth.*``)."""
 
     format: Literal['png', 'rvl'] = 'png'
     #: metres; 16UC1 values above it are zeroed, 32FC1 values at or above it are invalid
@@ -73,16 +73,16 @@ class CompressedDepthConfig:
     def __post_init__(self) -> None:
         """Check the domains the plugin declares."""
         if self.format not in ('png', 'rvl'):
-            msg = f"compressedDepth format must be 'png' or 'rvl', got {self.format!r}"
+            msg = f"compressed_depth.format must be 'png' or 'rvl', got {self.format!r}"
             raise EncodingError(msg)
         if not 1.0 <= self.depth_max <= 100.0:
-            msg = f'compressedDepth depth_max must be in [1, 100] m, got {self.depth_max}'
+            msg = f'compressed_depth.depth_max must be in [1, 100] m, got {self.depth_max}'
             raise EncodingError(msg)
         if not 1.0 <= self.depth_quantization <= 150.0:
-            msg = f'compressedDepth depth_quantization must be in [1, 150], got {self.depth_quantization}'
+            msg = f'compressed_depth.depth_quantization must be in [1, 150], got {self.depth_quantization}'
             raise EncodingError(msg)
         if not 0 <= self.png_level <= 9:
-            msg = f'compressedDepth png_level must be in [0, 9], got {self.png_level}'
+            msg = f'compressed_depth.png_level must be in [0, 9], got {self.png_level}'
             raise EncodingError(msg)
 
 
@@ -115,19 +115,24 @@ def _as_bytes(data: Any) -> NDArray[np.uint8]:
     return np.frombuffer(data, dtype=np.uint8) if not isinstance(data, np.ndarray) else data.view(np.uint8).ravel()
 
 
+def _imdecode(buf: NDArray[np.uint8], what: str) -> NDArray[Any]:
+    """OpenCV's decoder (unchanged depth and channels); ``what`` names the payload in the error."""
+    try:
+        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
+    except cv2.error as err:
+        msg = f'{what} does not decode: {err}'
+        raise EncodingError(msg) from None
+    if img is None:
+        msg = f'{what} does not decode (truncated or corrupted)'
+        raise EncodingError(msg)
+    return img
+
+
 def _png_decode(buf: NDArray[np.uint8], what: str) -> NDArray[Any]:
     if buf.size < 8 or bytes(buf[:8]) != b'\x89PNG\r\n\x1a\n':
         msg = f'{what}: payload is not a PNG file'
         raise EncodingError(msg)
-    try:
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    except cv2.error as err:
-        msg = f'{what}: the PNG does not decode: {err}'
-        raise EncodingError(msg) from None
-    if img is None:
-        msg = f'{what}: the PNG does not decode (truncated or corrupted)'
-        raise EncodingError(msg)
-    return img
+    return _imdecode(buf, f'{what}: the PNG')
 
 
 def decode_compressed_depth(fmt: str, data: Any, *, max_pixels: int = _DEFAULT_MAX_PIXELS) -> tuple[NDArray[Any], str]:
@@ -252,14 +257,7 @@ def decode_compressed(fmt: str, data: Any, *, max_pixels: int = _DEFAULT_MAX_PIX
     if buf.size == 0:
         msg = f'compressed image ({fmt}) has no data'
         raise EncodingError(msg)
-    try:
-        img = cv2.imdecode(buf, cv2.IMREAD_UNCHANGED)
-    except cv2.error as err:
-        msg = f'compressed image ({fmt}) does not decode: {err}'
-        raise EncodingError(msg) from None
-    if img is None:
-        msg = f'compressed image ({fmt}) does not decode (truncated or not a JPEG/PNG)'
-        raise EncodingError(msg)
+    img = _imdecode(buf, f'compressed image ({fmt})')
     if img.shape[0] * img.shape[1] > max_pixels:
         msg = f'compressed image of {img.shape[1]}x{img.shape[0]} exceeds {max_pixels} pixels'
         raise EncodingError(msg)

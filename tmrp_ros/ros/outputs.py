@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from tmrp_ros.ros import msgconv
-from tmrp_ros.ros.compressed import CompressedDepthConfig, encode_compressed_depth
+from tmrp_ros.ros.compressed import encode_compressed_depth
 from tmrp_ros.ros.points import POINT_FIELDS, PointCloudBuilder
 
 if TYPE_CHECKING:
@@ -88,7 +88,7 @@ class Outputs:
         self.depth.publish(img)
         self.info.publish(info)
         if self.depth_compressed.get_subscription_count():
-            fmt, data = encode_compressed_depth(out_depth, CompressedDepthConfig(**settings.compressed_depth_options))
+            fmt, data = encode_compressed_depth(out_depth, settings.compressed_depth)
             cmsg = CompressedImage()
             cmsg.header = header
             cmsg.format = fmt

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import functools
 import math
 import urllib.parse
 from pathlib import Path
@@ -20,8 +21,9 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from tmrp_ros.core import CameraModel, RigidTransform
-from tmrp_ros.core.errors import CalibrationError, TmrpError
+from tmrp_ros.core.errors import CalibrationError, EncodingError, TmrpError
 from tmrp_ros.core.registration import INTERPOLATIONS, METHODS
+from tmrp_ros.ros.compressed import CompressedDepthConfig
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
@@ -301,16 +303,16 @@ class Settings:
             return str(dict(zip(self.channels, per, strict=True))[image_input])
         return str(v['image_transport'])
 
-    @property
-    def compressed_depth_options(self) -> dict[str, Any]:
-        """Keyword arguments of :class:`~tmrp_ros.ros.compressed.CompressedDepthConfig`."""
+    @functools.cached_property
+    def compressed_depth(self) -> CompressedDepthConfig:
+        """The compressedDepth output's settings (checked by :func:`validate`)."""
         v = self.values
-        return {
-            'format': v['compressed_depth.format'],
-            'png_level': v['compressed_depth.png_level'],
-            'depth_max': v['compressed_depth.depth_max'],
-            'depth_quantization': v['compressed_depth.depth_quantization'],
-        }
+        return CompressedDepthConfig(
+            format=v['compressed_depth.format'],
+            png_level=v['compressed_depth.png_level'],
+            depth_max=v['compressed_depth.depth_max'],
+            depth_quantization=v['compressed_depth.depth_quantization'],
+        )
 
     def target_model(self, rgb: CameraModel) -> CameraModel:
         """The output camera: the RGB model, resized by target_width/height or target_scale."""
@@ -420,21 +422,11 @@ def validate(values: Mapping[str, Any]) -> Settings:
         if mode not in CHANNEL_TRANSPORTS:
             msg = f'channel_image_transport entries must be one of {", ".join(CHANNEL_TRANSPORTS)}, got {mode!r}'
             raise ParameterError(msg)
-    if not 0 <= merged['compressed_depth.png_level'] <= 9:
-        msg = f'compressed_depth.png_level must be in 0..9, got {merged["compressed_depth.png_level"]}'
-        raise ParameterError(msg)
-    if not 1.0 <= merged['compressed_depth.depth_max'] <= 100.0:
-        msg = f'compressed_depth.depth_max must be in [1, 100] m, got {merged["compressed_depth.depth_max"]}'
-        raise ParameterError(msg)
-    if not 1.0 <= merged['compressed_depth.depth_quantization'] <= 150.0:
-        value = merged['compressed_depth.depth_quantization']
-        msg = f'compressed_depth.depth_quantization must be in [1, 150], got {value}'
-        raise ParameterError(msg)
     if not merged['rgb_max_offset'] >= 0:
         msg = f'rgb_max_offset must be >= 0 seconds, got {merged["rgb_max_offset"]}'
         raise ParameterError(msg)
     calibration = merged['calibration']
-    return Settings(
+    settings = Settings(
         values=merged,
         extrinsic=build_extrinsic(merged),
         channels=channels,
@@ -442,6 +434,11 @@ def validate(values: Mapping[str, Any]) -> Settings:
         depth_calibration=_camera_from_url('depth_camera_info_url', merged['depth_camera_info_url'], calibration),
         rgb_calibration=_camera_from_url('rgb_camera_info_url', merged['rgb_camera_info_url'], calibration),
     )
+    try:
+        settings.compressed_depth  # noqa: B018  (its domains: the plugin's, checked once, in CompressedDepthConfig)
+    except EncodingError as err:
+        raise ParameterError(str(err)) from None
+    return settings
 
 
 def url_path(name: str, url: str) -> Path:

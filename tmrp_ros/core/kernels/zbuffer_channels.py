@@ -179,7 +179,7 @@ def _setup_zc(
     nearest: np.ndarray,
 ) -> bool:
     """
-    Set up one not-steep triangle in cell slot ``slot`` for _draw_cell_zc, and its channel row ``tid``.
+    Set up one triangle in cell slot ``slot`` for _draw_cell_zc, and its channel row ``tid``.
 
     The same bounding box, canonical edges and 1/Z plane as _draw_z, so the pixels and values drawn are identical.
     Returns False when the triangle draws nothing (outside the band, degenerate).
@@ -204,34 +204,6 @@ def _setup_zc(
     ti[slot, 2] = ya
     ti[slot, 3] = yb
     return True
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _setup_row(
-    ax: float,
-    ay: float,
-    az: float,
-    bx: float,
-    by: float,
-    bz: float,
-    cx: float,
-    cy: float,
-    cz: float,
-    tab: np.ndarray,
-    tid: int,
-    ia: int,
-    ib: int,
-    ic: int,
-    vals: np.ndarray,
-    nearest: np.ndarray,
-) -> bool:
-    """The channel row of a triangle drawn by _draw_z (a steep one); False when it is degenerate."""
-    (ok, _o0x, _o0y, _d0x, _d0y, _s0, _o1x, _o1y, _d1x, _d1y, _s1, _o2x, _o2y, _d2x, _d2y, _s2, iza, izb, izc,
-     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
-    if ok:
-        _channel_row(tab, tid, ia, ib, ic, vals, nearest, iza, izb, izc, e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x,
-                     g00, gy, gx)  # fmt: skip
-    return bool(ok)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -422,16 +394,11 @@ def raster_zbuffer_channels(
                             continue
                         steep = _steep(az, bz, cz)
                         any_steep |= steep
-                        # a steep triangle takes the per-triangle path; any other is set up for the cell pass (and
-                        # dropped here when it draws nothing); each gets its row n_tab in tab
+                        # set up for the cell pass (a steep triangle's slot goes unused: its cell takes the
+                        # per-triangle path) with its row n_tab in tab; dropped here when it draws nothing
                         fa, fb, fc = ja * ws + ia, jb * ws + ib, jc * ws + ic
-                        if steep:
-                            drawn = _setup_row(
-                                ax, ay, az, bx, by, bz, cx, cy, cz, tab, n_tab, fa, fb, fc, vals, nearest
-                            )
-                        else:
-                            drawn = _setup_zc(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri, tab,
-                                              n_tab, fa, fb, fc, vals, nearest)  # fmt: skip
+                        drawn = _setup_zc(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri, tab, n_tab,
+                                          fa, fb, fc, vals, nearest)  # fmt: skip
                         if drawn:
                             ti[n_tri, 4] = drop
                             tids[n_tri] = n_tab

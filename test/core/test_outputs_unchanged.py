@@ -6,7 +6,7 @@ Every method's output, bit for bit, as the kernels gave it before they moved int
 data/output_digests.json holds SHA-256 digests (dtype, shape, bytes) of the outputs of the session that started the
 restructure (commit 1ab2328), for the bench scene #1 (320x288 -> 2560x1440, distorted) and a small 200x150 ->
 640x480 pair: zbuffer (guard on and off), tmrp (filters min, max, none), splat and k4a, uint16 and float32 depth,
-with no channel, IR, and IR + nearest labels. A change of any kernel's arithmetic or order fails it.
+with no channel, IR, and IR + nearest labels (zbuffer without edge completion: the mesh). A change of any kernel's arithmetic or order fails it.
 """
 
 from __future__ import annotations
@@ -47,7 +47,8 @@ def test_outputs_equal_the_kernels_before_the_move(size: str, method: str, ratio
     src, dst, t = camera_pair(*SIZES[size], distorted=True)
     frame = render_frame(src, t=0.7)
     labels = (frame.depth_mm // 300).astype(np.uint8)
-    kw = {'discontinuity_ratio': ratio} if method == 'zbuffer' else {}
+    # the mesh as it was: edge completion (on by default) adds footprints after it, tested in test_footprints
+    kw = {'discontinuity_ratio': ratio, 'edge_completion': False} if method == 'zbuffer' else {}
     reg = Registration(src, dst, t, method, filt, channel_interpolation={'labels': 'nearest'}, **kw)  # type: ignore[arg-type]
     checked = 0
     channel_sets: dict[str, dict[str, np.ndarray]] = {

@@ -12,7 +12,7 @@ import pytest
 from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
 from tmrp_ros.core.backends import MeshBackend
-from tmrp_ros.core.kernels import zbuffer, zbuffer_channels
+from tmrp_ros.core.kernels import footprints, zbuffer, zbuffer_channels
 from tmrp_ros.core.tmrp import band_rows_for
 
 
@@ -39,6 +39,7 @@ def _zbuffer(
         np.empty((n_ch, height, width), np.float32),
         np.empty((0, 0), np.uint16),
         out,
+        *footprints.NO_FOOTPRINTS,
     )
     return out
 
@@ -74,7 +75,7 @@ def _with_channels(
     out = np.empty((height, width), np.float32)
     chan_out = np.full((vals.shape[0], height, width), 7.0, np.float32)
     args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, chan_out, np.empty((0, 0), np.uint16), out)
-    kernel(*args)  # type: ignore[operator]
+    kernel(*args, *footprints.NO_FOOTPRINTS)  # type: ignore[operator]
     return out, chan_out
 
 

@@ -81,13 +81,14 @@ def _plane_depth(cam: CameraModel, t_world_cam: RigidTransform, normal: np.ndarr
     return np.where(s > 0, s, np.nan)
 
 
-@pytest.mark.parametrize(('distorted', 'rtol'), [(False, 1e-6), (True, 1e-4)])
-def test_zbuffer_reproduces_a_slanted_plane(distorted: bool, rtol: float) -> None:
+@pytest.mark.parametrize(('distorted', 'rtol', 'rtol_edge'), [(False, 1e-6, 1e-6), (True, 1e-4, 5e-4)])
+def test_zbuffer_reproduces_a_slanted_plane(distorted: bool, rtol: float, rtol_edge: float) -> None:
     """
-    A slanted plane: registered Z equals the target's ray-cast Z.
+    A slanted plane: registered Z equals the target's ray-cast Z, to the border samples' footprints.
 
-    With pinhole lenses 1/Z is affine in the image, so the result is exact up to the float32 input; with the
-    Kinect's lenses the triangles are flat only to first order, within 1e-4.
+    With pinhole lenses 1/Z is affine in the image, so the result is exact up to the float32 input, footprints
+    included (they extend the plane); with the Kinect's lenses the triangles are flat only to first order, within
+    1e-4, and the footprints' half pixel beyond the border samples (a plane fitted to their corners) within 5e-4.
     """
     source, target, t = syn.camera_pair((80, 72), (320, 180), distorted=distorted)
     normal = np.array([0.3, -0.2, -1.0])
@@ -95,10 +96,17 @@ def test_zbuffer_reproduces_a_slanted_plane(distorted: bool, rtol: float) -> Non
     offset = float(normal @ [0, 0, 2.0])
     depth = _plane_depth(source, RigidTransform.identity(), normal, offset).astype(np.float32)
     truth = _plane_depth(target, t.inverse(), normal, offset)
+    mesh = Registration(source, target, t, 'zbuffer', edge_completion=False).register(depth).depth
     out = Registration(source, target, t, 'zbuffer').register(depth).depth
-    both = np.isfinite(out) & np.isfinite(truth)
+    drawn = np.isfinite(mesh)
+    np.testing.assert_array_equal(out[drawn], mesh[drawn])
+    both = drawn & np.isfinite(truth)
     assert both.sum() > 0.5 * np.isfinite(truth).sum()  # the colour lens sees wider than the depth lens
     np.testing.assert_allclose(out[both], truth[both], rtol=rtol)
+    edge = np.isfinite(out) & ~drawn
+    assert edge.sum() > 2 * (source.width + source.height)  # a ring of footprints around the mesh
+    assert np.isfinite(truth[edge]).all()
+    np.testing.assert_allclose(out[edge], truth[edge], rtol=rtol_edge)
 
 
 def test_tmrp_reproduces_a_fronto_parallel_plane_exactly() -> None:

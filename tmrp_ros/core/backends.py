@@ -26,7 +26,7 @@ import numpy as np
 
 from tmrp_ros.core.errors import CalibrationError, InputError
 from tmrp_ros.core.k4a_lens import K4aIntrinsics, xy_table
-from tmrp_ros.core.kernels import _edges, splat, vertices, zbuffer, zbuffer_channels
+from tmrp_ros.core.kernels import _edges, footprints, splat, vertices, zbuffer, zbuffer_channels
 from tmrp_ros.core.kernels import k4a as k4a_kernels
 from tmrp_ros.core.tmrp import TmrpScratch, band_rows_for
 
@@ -77,6 +77,7 @@ class BackendOptions:
     depth_max_m: float
     interpolation_of: Callable[[str], str]
     sdk_calibration: tuple[Any, Any, Any, Any] | None
+    edge_completion: bool = False
 
 
 class Backend(abc.ABC):
@@ -181,13 +182,15 @@ class _BandBackend(MeshBackend, abc.ABC):
         vals = self._channel_stack(chans, names)
         chan_out = self._channel_planes(len(names))
         mm = depth.dtype == np.uint16
-        self._raster(names, vals, chan_out, out_depth if mm else _NO_MM, _NO_M if mm else out_depth)
+        out_mm, out_m = (out_depth, _NO_M) if mm else (_NO_MM, out_depth)
+        self._raster(depth, names, vals, chan_out, out_mm, out_m)
         out_chans = {name: _finish_channel(chan_out[c], chans[name].dtype) for c, name in enumerate(names)}
         return RegistrationResult(out_depth, out_chans, n_valid)
 
     @abc.abstractmethod
     def _raster(
         self,
+        depth: NDArray[Any],
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],
@@ -198,10 +201,47 @@ class _BandBackend(MeshBackend, abc.ABC):
 
 
 class ZbufferBackend(_BandBackend):
-    """Method zbuffer: the source mesh, nearest surface per pixel, the discontinuity guard (:mod:`.kernels.zbuffer`)."""
+    """
+    Method zbuffer: the source mesh, nearest surface per pixel, the discontinuity guard (:mod:`.kernels.zbuffer`).
+
+    With edge completion every valid sample also owns its footprint (:mod:`.kernels.footprints`).
+    """
+
+    def __init__(self, opts: BackendOptions) -> None:
+        """The mesh state and, with edge completion, the rays through the source pixels' corners."""
+        super().__init__(opts)
+        self.corner_rays = footprints.corner_ray_planes(opts.source) if opts.edge_completion else None
+        hs, ws = opts.source.height, opts.source.width
+        #: per calibration: room for every source pixel as a boundary sample, two rows of cell flags; the footprint
+        #: rows grow to the largest frame's count (at most 1.5x it, the allocation is amortised)
+        self._samples = np.empty(hs * ws, np.int64)
+        self._rows = np.empty((3, ws), np.uint8)
+        self._quads = np.empty((0, footprints.QUAD_COLS))
+
+    def _footprints(
+        self, depth: NDArray[Any]
+    ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The frame's boundary samples, their footprints and chunk rows (empty without edge completion)."""
+        if self.corner_rays is None:
+            return footprints.NO_FOOTPRINTS
+        ratio = self.opts.discontinuity_ratio
+        n = footprints.boundary_samples(self.z, ratio, self._rows, self._samples)
+        if self._quads.shape[0] < n:
+            self._quads = np.empty((max(n, (3 * self._quads.shape[0]) // 2), footprints.QUAD_COLS))
+        quads = self._quads[:n]
+        samples = self._samples[:n]
+        intr, model, coeffs, max_r2 = self.lens
+        scale = 0.001 if depth.dtype == np.uint16 else 1.0
+        footprints.footprint_quads(
+            samples, depth, scale, ratio, self.corner_rays, self.rot, self.trans, intr, model, coeffs, max_r2,
+            self.u, self.v, self.z, quads,
+        )  # fmt: skip
+        chunk_lo, chunk_hi = footprints.chunk_rows(quads)
+        return samples, quads, chunk_lo, chunk_hi
 
     def _raster(
         self,
+        depth: NDArray[Any],
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],
@@ -227,6 +267,7 @@ class ZbufferBackend(_BandBackend):
             chan_out,
             out_mm,
             out_m,
+            *self._footprints(depth),
         )
 
 
@@ -235,6 +276,7 @@ class SplatBackend(_BandBackend):
 
     def _raster(
         self,
+        depth: NDArray[Any],
         names: list[str],
         vals: NDArray[np.float32],
         chan_out: NDArray[np.float32],

@@ -105,6 +105,11 @@ class Registration:
         max_source_pixels: refuse larger sources (default 8 MPx), before the ray table is built.
         sdk_calibration: for ``k4a``: (source K4aIntrinsics, target K4aIntrinsics, float32 rotation, float32
             translation in mm) as the SDK holds them; derived from the cameras and the transform when absent.
+        edge_completion: ``zbuffer`` only (default on): every valid source sample also owns its footprint, the
+            source pixel's square, where the mesh (which spans the sample centres) leaves it uncovered: half a
+            source pixel beyond silhouettes, invalid regions and the raster border, and lone samples. The mesh's
+            surfaces are unchanged; a footprint fills only empty pixels or pixels farther than the sample by the
+            discontinuity ratio (:mod:`tmrp_ros.core.kernels.footprints`).
 
     Raises:
         CalibrationError: bad camera models or transform types, or a source lens with no valid pixel.
@@ -126,6 +131,7 @@ class Registration:
         max_target_pixels: int = DEFAULT_MAX_TARGET_PIXELS,
         max_source_pixels: int = DEFAULT_MAX_SOURCE_PIXELS,
         sdk_calibration: tuple[Any, Any, Any, Any] | None = None,
+        edge_completion: bool = True,
     ) -> None:
         """Validate the calibration and options and allocate every per-calibration buffer."""
         if not isinstance(source, CameraModel) or not isinstance(target, CameraModel):
@@ -145,6 +151,9 @@ class Registration:
         dmin, dmax = float(depth_min_m), float(depth_max_m)
         if not (dmin >= 0 and dmax > dmin):
             msg = f'depth range must satisfy 0 <= depth_min_m < depth_max_m, got [{dmin}, {dmax}]'
+            raise InputError(msg)
+        if not isinstance(edge_completion, (bool, np.bool_)):
+            msg = f'edge_completion must be True or False, got {edge_completion!r}'
             raise InputError(msg)
         if isinstance(channel_interpolation, str):
             if channel_interpolation not in INTERPOLATIONS:
@@ -169,6 +178,7 @@ class Registration:
         self.channel_interpolation = channel_interpolation
         self.max_target_pixels = int(max_target_pixels)
         self.max_source_pixels = int(max_source_pixels)
+        self.edge_completion = bool(edge_completion)
 
         # -- per calibration: the method's backend builds its state and buffers
         self.backend: Backend = BACKENDS[method](
@@ -182,6 +192,7 @@ class Registration:
                 depth_max_m=dmax,
                 interpolation_of=self.interpolation_of,
                 sdk_calibration=sdk_calibration,
+                edge_completion=bool(edge_completion),
             )
         )
 

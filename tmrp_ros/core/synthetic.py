@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 
@@ -26,7 +26,7 @@ from tmrp_ros.core.transform import RigidTransform
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
-__all__ = ['GroundTruth', 'Scene', 'SyntheticFrame', 'camera_pair', 'render_frame']
+__all__ = ['Caster', 'GroundTruth', 'Scene', 'SyntheticFrame', 'camera_pair', 'render_frame']
 
 # material ids (also the synthetic "labels" channel)
 NOTHING = 0
@@ -172,12 +172,28 @@ class GroundTruth:
             image, not occluded). Pixels that are not measurable must stay empty in an ideal registration.
         occluded: (Ht, Wt) bool: the hit returns depth and lies inside the source image, but something nearer hides
             it from the source camera: the occlusion shadows.
+        source_uv: (Ht, Wt, 2) float64: where the hit lies in the source image (pixels; NaN where nothing is hit
+            or it does not project).
+        seen: (Ht, Wt) bool: the hit returns depth and the source camera's ray to it meets nothing nearer (wherever
+            it lies in the source image).
     """
 
     depth_m: NDArray[np.float64]
     material: NDArray[np.int8]
     measurable: NDArray[np.bool_]
     occluded: NDArray[np.bool_]
+    source_uv: NDArray[np.float64]
+    seen: NDArray[np.bool_]
+
+
+class Caster(Protocol):
+    """A ray-cast scene: first hit along rays, and its material id (see :class:`Scene`)."""
+
+    def cast(
+        self, origin: NDArray[np.float64], dirs: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int8]]:
+        """(s, material) of the first hit along origin + s * dirs; s inf and material NOTHING for none."""
+        ...
 
 
 @dataclasses.dataclass(frozen=True)
@@ -202,14 +218,17 @@ def render_frame(
     target: CameraModel | None = None,
     T_target_source: RigidTransform | None = None,
     t: float = 0.0,
+    scene: Caster | None = None,
 ) -> SyntheticFrame:
     """
     Ray-cast the scene at time ``t`` into the source camera (and, given target and extrinsic, the ground truth).
 
     Source outputs: depth (uint16 mm and float32 m, invalid where nothing returns), an IR-like uint16 intensity
-    (albedo / Z^2) and the uint8 material labels, all (Hs, Ws).
+    (albedo / Z^2) and the uint8 material labels, all (Hs, Ws). ``scene`` replaces the default :class:`Scene` at
+    time t (its materials index the albedo table modulo its length).
     """
-    scene = Scene(t)
+    if scene is None:
+        scene = Scene(t)
     dirs = _pixel_rays(source)
     s, mat = scene.cast(np.zeros(3), dirs)
     ok = np.isfinite(s) & (mat != NO_RETURN) & (mat != NOTHING) & np.isfinite(dirs[:, 0])
@@ -217,7 +236,11 @@ def render_frame(
     depth_mm = depth_mm.reshape(source.height, source.width)
     # depth in mm is what the camera reports; the float image is the same measurement in metres
     depth_f = np.where(depth_mm > 0, depth_mm.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
-    ir = np.where(ok, 3000.0 * _ALBEDO[mat] / np.maximum(s, 0.3) ** 2, 0.0).clip(0, 65535).astype(np.uint16)
+    ir = (
+        np.where(ok, 3000.0 * _ALBEDO[mat % len(_ALBEDO)] / np.maximum(s, 0.3) ** 2, 0.0)
+        .clip(0, 65535)
+        .astype(np.uint16)
+    )
     labels = np.where(ok, mat, 0).astype(np.uint8)
     truth = None
     if target is not None and T_target_source is not None:
@@ -240,6 +263,8 @@ def render_frame(
             material=np.where(hit, tmat, NOTHING).astype(np.int8).reshape(shape),
             measurable=measurable.reshape(shape),
             occluded=(hit & inside & ~seen & (tmat != NO_RETURN)).reshape(shape),
+            source_uv=np.where((hit & valid)[:, None], uv, np.nan).reshape(*shape, 2),
+            seen=(hit & valid & seen & (tmat != NO_RETURN)).reshape(shape),
         )
     return SyntheticFrame(
         depth_mm=depth_mm,

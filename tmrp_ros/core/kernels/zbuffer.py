@@ -31,6 +31,7 @@ from tmrp_ros.core.kernels._edges import (
     _oriented_edges,
     _store_edge,
 )
+from tmrp_ros.core.kernels.footprints import _band_footprints
 
 #: 1/Z along a row: 1/Z is evaluated in float64 at the triangle's first column x0 and split into float32 hi + lo;
 #: each pixel x then takes hi + (lo + float32(gx) * (x - x0)) in float32, within about one float32 ulp of the float64
@@ -431,6 +432,10 @@ def raster_zbuffer(
     chan_out: np.ndarray,
     out_mm: np.ndarray,
     out_m: np.ndarray,
+    samples: np.ndarray,
+    quads: np.ndarray,
+    chunk_lo: np.ndarray,
+    chunk_hi: np.ndarray,
 ) -> None:
     """
     Rasterize the source mesh with a z-buffer: every target pixel takes the nearest surface, channels included.
@@ -525,3 +530,4 @@ def raster_zbuffer(
                             chan_out,
                         )
         _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
+        _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)

@@ -28,6 +28,7 @@ from tmrp_ros.core.kernels._edges import (
     _narrow,
     _store_edge,
 )
+from tmrp_ros.core.kernels.footprints import _band_footprints
 from tmrp_ros.core.kernels.zbuffer import (
     _SLOT,
     CELL_LANES,
@@ -337,6 +338,10 @@ def raster_zbuffer_channels(
     chan_out: np.ndarray,
     out_mm: np.ndarray,
     out_m: np.ndarray,
+    samples: np.ndarray,
+    quads: np.ndarray,
+    chunk_lo: np.ndarray,
+    chunk_hi: np.ndarray,
 ) -> None:
     """
     raster_zbuffer for one or more channels (C >= 1), deferred: every pixel's surface first, then its channels once.
@@ -434,3 +439,4 @@ def raster_zbuffer_channels(
                         )
         _finish_channels(idbuf, tab, y0, y1, nearest, chan_out)
         _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
+        _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)

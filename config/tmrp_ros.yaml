@@ -14,6 +14,15 @@
     filter: 'min'
     # zbuffer: skip triangles with (z_max - z_min) > ratio * z_min.
     discontinuity_ratio: 0.05
+    # zbuffer: every valid depth sample also owns its footprint (half a source pixel beyond silhouettes, gaps and
+    # the border; lone samples, one-pixel cables); the mesh alone when false.
+    edge_completion: true
+    # rgb: subscribe rgb/image_rect_color and let its colours decide the pixels within half a source pixel of each
+    # registered depth edge (foreground or background side); none: unguided. (none | rgb)
+    edge_guide: 'none'
+    # edge_guide rgb: seconds between the depth stamp and the nearest RGB image still used (0: exact only); a frame
+    # without one is published unguided and counted (unguided_no_rgb).
+    guide_max_offset: 0.02
     # Source depths at or below this are invalid, metres.
     depth_min: 0.0
     # Source depths at or above this are invalid, metres; 0 means no limit.

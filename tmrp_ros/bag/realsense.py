@@ -18,6 +18,7 @@ What the layout holds and how it is read (checked against pyrealsense2's own pla
 
 from __future__ import annotations
 
+import dataclasses
 import types
 from typing import TYPE_CHECKING, Any
 
@@ -27,9 +28,20 @@ from tmrp_ros.bag.reader import BagError
 from tmrp_ros.core import RigidTransform
 
 if TYPE_CHECKING:
+    from pathlib import Path
+
     from numpy.typing import NDArray
 
-__all__ = ['REALSENSE_FRAME_ID', 'camera_info_view', 'depth_in_units', 'extrinsic_of']
+    from tmrp_ros.core import CameraModel
+
+__all__ = [
+    'REALSENSE_FRAME_ID',
+    'RealSenseRecording',
+    'camera_info_view',
+    'depth_in_units',
+    'extrinsic_of',
+    'read_recording',
+]
 
 #: frame_id of the outputs (realsense-ros' name of the colour optical frame; the recording names none)
 REALSENSE_FRAME_ID = 'camera_color_optical_frame'
@@ -102,3 +114,75 @@ def depth_in_units(raw: NDArray[np.uint16], units_m: float | None) -> NDArray[An
     out: NDArray[np.float32] = raw.astype(np.float32) * np.float32(units_m)
     out[raw == 0] = np.nan
     return out
+
+
+@dataclasses.dataclass(frozen=True)
+class RealSenseRecording:
+    """
+    A librealsense recording read whole: both cameras (``raw`` calibration), the extrinsic and the frames.
+
+    depth: (stamp ns, (Hs, Ws) uint16 raw units) per depth image; colour: (stamp ns, (Ht, Wt, 3) uint8 RGB) per
+    colour image (bgr8 recordings are reordered to RGB); units_m: metres per depth unit (None when not recorded).
+    """
+
+    source: CameraModel
+    target: CameraModel
+    T_target_source: RigidTransform
+    units_m: float | None
+    depth: list[tuple[int, NDArray[np.uint16]]]
+    colour: list[tuple[int, NDArray[np.uint8]]]
+
+
+def read_recording(path: Path) -> RealSenseRecording:
+    """
+    Read a librealsense bag (its layout, see the module docstring): cameras, extrinsic, depth units, frames.
+
+    Raises:
+        BagError: not readable, or a depth stream, a colour camera_info or the extrinsic missing.
+    """
+    from rosbags.highlevel import AnyReader
+
+    from tmrp_ros.core import CameraModel
+    from tmrp_ros.ros import msgconv
+
+    infos: dict[str, Any] = {}
+    extrinsic = None
+    units = None
+    depth: list[tuple[int, NDArray[np.uint16]]] = []
+    colour: list[tuple[int, NDArray[np.uint8]]] = []
+    try:
+        with AnyReader([path]) as reader:
+            for conn, _, raw in reader.messages():
+                topic = conn.topic
+                if not topic.startswith('/device_0/sensor_'):
+                    continue
+                if topic.endswith('/info/camera_info'):
+                    infos[topic] = camera_info_view(reader.deserialize(raw, conn.msgtype), topic)
+                elif '/Color_0/tf/' in topic:
+                    extrinsic = extrinsic_of(reader.deserialize(raw, conn.msgtype))
+                elif topic.endswith('/option/Depth Units/value'):
+                    value: Any = reader.deserialize(raw, conn.msgtype)
+                    units = float(value.data)
+                elif topic.endswith('/image/data') and ('/Depth_0/' in topic or '/Color_0/' in topic):
+                    msg: Any = reader.deserialize(raw, conn.msgtype)
+                    stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+                    img = msgconv.image_to_array(msg).copy()
+                    if '/Depth_0/' in topic:
+                        depth.append((stamp, img))
+                    else:
+                        colour.append(
+                            (stamp, img[..., ::-1].copy() if msg.encoding.startswith('bgr') else img[..., :3])
+                        )
+    except Exception as err:  # rosbags raises its own family; name the file
+        if isinstance(err, BagError):
+            raise
+        msg_text = f'{path}: cannot read the RealSense recording: {err}'
+        raise BagError(msg_text) from None
+    depth_info = [k for k in infos if '/Depth_0/' in k]
+    colour_info = [k for k in infos if '/Color_0/' in k]
+    if not depth or not depth_info or not colour_info or extrinsic is None:
+        msg_text = f'{path}: not a librealsense recording with depth, both camera_infos and the Color tf'
+        raise BagError(msg_text)
+    source = CameraModel.from_camera_info(infos[depth_info[0]], 'raw')
+    target = CameraModel.from_camera_info(infos[colour_info[0]], 'raw')
+    return RealSenseRecording(source, target, extrinsic, units, depth, colour)

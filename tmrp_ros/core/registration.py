@@ -25,6 +25,8 @@ import numpy as np
 from tmrp_ros.core.backends import BACKENDS, Backend, BackendOptions, RegistrationResult
 from tmrp_ros.core.camera import CameraModel
 from tmrp_ros.core.errors import CalibrationError, InputError
+from tmrp_ros.core.guide import apply_guide, check_guide, target_px_per_source_px
+from tmrp_ros.core.kernels import guide as guide_kernels
 from tmrp_ros.core.tmrp import DEFAULT_MAX_TARGET_PIXELS, check_target_size, filter_code
 from tmrp_ros.core.transform import RigidTransform
 
@@ -232,7 +234,13 @@ class Registration:
             chans[str(name)] = _native(arr)
         return _native(depth), chans
 
-    def register(self, depth: NDArray[Any], channels: Mapping[str, NDArray[Any]] | None = None) -> RegistrationResult:
+    def register(
+        self,
+        depth: NDArray[Any],
+        channels: Mapping[str, NDArray[Any]] | None = None,
+        *,
+        guide: NDArray[np.uint8] | None = None,
+    ) -> RegistrationResult:
         """
         Register one frame.
 
@@ -240,16 +248,26 @@ class Registration:
             depth: (Hs, Ws) uint16 mm (0 invalid) or float32 m (NaN, inf, 0 invalid), source Z.
             channels: name -> (Hs, Ws) array of any integer or float dtype (IR, thermal, labels), in the depth
                 raster.
+            guide: optional (Ht, Wt, 3) uint8 colour image (RGB or BGR) or (Ht, Wt) mono8 in the target raster:
+                near each registered depth edge, every pixel takes the side its colour belongs to, depth and
+                channels together; where the colours do not decide it keeps the unguided result
+                (:mod:`tmrp_ros.core.guide`).
 
         Returns:
             The registered depth (target Z, the input's dtype) and channels (their own dtypes).
 
         Raises:
-            InputError: wrong type, dtype or shape of depth or a channel.
+            InputError: wrong type, dtype or shape of depth, a channel or the guide.
         """
         depth_arr, chans = self._check_frame(depth, channels)
+        guide_arr = None if guide is None else check_guide(guide, self.target.height, self.target.width)
         self.backend.follow_thread_count()
-        return self.backend.register(depth_arr, chans)
+        result = self.backend.register(depth_arr, chans)
+        if guide_arr is not None:
+            result, _changed = apply_guide(
+                result, guide_arr, self.discontinuity_ratio, target_px_per_source_px(self.source, self.target)
+            )
+        return result
 
 
 def warm_up(
@@ -258,6 +276,7 @@ def warm_up(
     heartbeat_s: float = 10.0,
     channels: bool | None = None,
     interpolations: tuple[str, ...] = INTERPOLATIONS,
+    guide: bool = False,
 ) -> float:
     """
     Compile (or load from numba's cache) every kernel of the given methods, on a tiny frame; returns the seconds.
@@ -270,7 +289,7 @@ def warm_up(
     dtype, every heartbeat_s seconds while it compiles, and when it is ready. channels: True compiles only what
     frames with channels run, False only depth alone (zbuffer has a kernel for each: a node knows which it needs),
     None both; interpolations: the channel interpolations to compile for (zbuffer's linear and nearest channels
-    run different kernels).
+    run different kernels); guide: also the RGB guide's kernels (:mod:`tmrp_ros.core.guide`).
 
     Raises:
         InputError: an unknown method.
@@ -312,6 +331,14 @@ def warm_up(
                             reg.register(depth, used)
                         if channels is not True:
                             reg.register(depth)  # zbuffer: depth alone and with channels are two kernels
+                        if guide:
+                            reg.register(depth, guide=np.zeros((target.height, target.width, 3), np.uint8))
+                            reg.register(depth, guide=np.zeros((target.height, target.width), np.uint8))
+    if guide:
+        with _Heartbeat('the RGB guide', progress, heartbeat_s):
+            keep = np.full((2, 2), guide_kernels.KEEP, np.int64)
+            for dtype in (np.uint16, np.float32, np.uint8):
+                guide_kernels.apply_donors(keep, np.zeros((2, 2), dtype), 0.0, np.zeros((2, 2), dtype))
     return time.monotonic() - t_all
 
 

@@ -62,6 +62,7 @@ RESTART_ONLY = (
     'channel_image_transport',
     'rgb_image_transport',
     'publish_points',
+    'edge_guide',
 )
 _WARN_PERIOD_S = 5.0
 #: Seconds without a registered frame after which the node says what it waits for (and again every period).
@@ -125,6 +126,8 @@ class RegisterNode(Node):
         self._slot: _Frame | None = None
         self._stop = False
         self._dropped: collections.Counter[str] = collections.Counter()
+        #: frames published with something missing (unguided for want of an RGB image, no points), by reason
+        self._degraded: collections.Counter[str] = collections.Counter()
         self._frames_in = 0
         self._frames_out = 0
         self._latency_ms: collections.deque[float] = collections.deque(maxlen=200)
@@ -207,7 +210,7 @@ class RegisterNode(Node):
             self.create_subscription(
                 *self._input_type('rgb', 'rgb/image_rect_color'), self._on_rgb_image, in_qos, qos_overriding_options=qo
             )
-            if v['publish_points']
+            if v['publish_points'] or v['edge_guide'] == 'rgb'
             else None
         )
         self._diag_timer = self.create_timer(v['diagnostics_period'], self._publish_diagnostics)
@@ -223,7 +226,8 @@ class RegisterNode(Node):
         """Compile (or load) what this node's frames run: the method, with or without channels, their interpolations."""
         modes = tuple(sorted(set(self._settings.interpolation.values()))) or ('linear',)
         channels = bool(self._settings.channels)
-        return warm_up((method,), progress=self._log_info, channels=channels, interpolations=modes)
+        guide = self._settings.values['edge_guide'] == 'rgb'
+        return warm_up((method,), progress=self._log_info, channels=channels, interpolations=modes, guide=guide)
 
     def _input_type(self, image_input: str, topic: str) -> tuple[type, str]:
         """The message type and topic of an image input by its transport (image_transport's subtopic names)."""
@@ -241,7 +245,7 @@ class RegisterNode(Node):
         if not v['rgb_camera_info_url']:
             topics.append(('rgb_info', 'rgb/camera_info'))
         topics += [(f'channel:{n}', self._input_type(n, f'{n}/image')[1]) for n in self._settings.channels]
-        if v['publish_points']:
+        if v['publish_points'] or v['edge_guide'] == 'rgb':
             topics.append(('rgb_image', self._input_type('rgb', 'rgb/image_rect_color')[1]))
         return topics
 
@@ -416,15 +420,22 @@ class RegisterNode(Node):
 
     def _drop(self, reason: str, text: str) -> None:
         """Count a dropped frame; warn at most once per _WARN_PERIOD_S for each reason (rclpy throttles per call site)."""
+        self._count(self._dropped, reason, f'dropped a frame ({reason}, {{n}} so far): {text}')
+
+    def _degrade(self, reason: str, text: str) -> None:
+        """Count a frame published without something it should have had (no guide, no points); warn as _drop."""
+        self._count(self._degraded, reason, f'published a frame without its best ({reason}, {{n}} so far): {text}')
+
+    def _count(self, counter: collections.Counter[str], reason: str, warning: str) -> None:
         now = time.monotonic()
         with self._lock:
-            self._dropped[reason] += 1
-            count = self._dropped[reason]
+            counter[reason] += 1
+            count = counter[reason]
             due = now - self._warned_at.get(reason, -float('inf')) >= _WARN_PERIOD_S
             if due:
                 self._warned_at[reason] = now
         if due:
-            self.get_logger().warning(f'dropped a frame ({reason}, {count} so far): {text}')
+            self.get_logger().warning(warning.format(n=count))
 
     def _check_waiting(self) -> None:
         """After WAIT_WARN_S without a registered frame, say which topics the node waits on and what they got."""
@@ -559,7 +570,8 @@ class RegisterNode(Node):
             if arr.ndim != 2:
                 msg = f'channel {name!r} must be single-channel, got encoding {decoded[name][1]}'
                 raise EncodingError(msg)
-        result = reg.register(depth, channels)
+        guide = self._guide_for(stamp, settings) if settings.values['edge_guide'] == 'rgb' else None
+        result = reg.register(depth, channels, guide=guide)
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:
             header.stamp = rgb_info.header.stamp
@@ -576,10 +588,10 @@ class RegisterNode(Node):
             self._out_times.append(time.monotonic())
             self._last_out = time.monotonic()
 
-    def _publish_points(self, header: Any, stamp: int, target: CameraModel, depth: Any, settings: Settings) -> None:
-        """The cloud of a frame with the RGB image nearest its depth stamp (waiting up to rgb_max_offset for it)."""
-        offset_ns = int(settings.values['rgb_max_offset'] * 1e9)
-        deadline = time.monotonic() + settings.values['rgb_max_offset'] + 0.05
+    def _rgb_near(self, stamp: int, max_offset_s: float) -> Any:
+        """The RGB image nearest the depth stamp within max_offset_s (waiting up to that long for it), or None."""
+        offset_ns = int(max_offset_s * 1e9)
+        deadline = time.monotonic() + max_offset_s + 0.05
         with self._lock:
             while True:
                 near = [(abs(s - stamp), m) for s, m in self._rgb_images if abs(s - stamp) <= offset_ns]
@@ -588,10 +600,26 @@ class RegisterNode(Node):
                 if near or later or left <= 0 or self._stop:
                     break
                 self._wake.wait(left)
-        if not near:
-            self._drop('points_no_rgb', 'no RGB image within rgb_max_offset of the depth stamp: no points')
+        return min(near, key=lambda item: item[0])[1] if near else None
+
+    def _guide_for(self, stamp: int, settings: Settings) -> Any:
+        """The guide image of a frame (edge_guide rgb): uint8 RGB, BGR or mono, or None (published unguided)."""
+        rgb_msg = self._rgb_near(stamp, settings.values['guide_max_offset'])
+        if rgb_msg is None:
+            self._degrade('unguided_no_rgb', 'no RGB image within guide_max_offset of the depth stamp: unguided')
+            return None
+        rgb, _encoding = message_to_array(rgb_msg, depth=False, max_pixels=settings.values['max_target_pixels'])
+        if rgb.dtype.name != 'uint8' or rgb.ndim not in (2, 3):
+            msg = f'the RGB guide must be rgb8, bgr8, rgba8, bgra8 or mono8, got {_encoding}'
+            raise EncodingError(msg)
+        return rgb if rgb.ndim == 2 else rgb[..., :3]
+
+    def _publish_points(self, header: Any, stamp: int, target: CameraModel, depth: Any, settings: Settings) -> None:
+        """The cloud of a frame with the RGB image nearest its depth stamp (waiting up to rgb_max_offset for it)."""
+        rgb_msg = self._rgb_near(stamp, settings.values['rgb_max_offset'])
+        if rgb_msg is None:
+            self._degrade('points_no_rgb', 'no RGB image within rgb_max_offset of the depth stamp: no points')
             return
-        rgb_msg = min(near, key=lambda item: item[0])[1]
         rgb, encoding = message_to_array(rgb_msg, depth=False, max_pixels=settings.values['max_target_pixels'])
         self._outputs.publish_points(header, target, depth, rgb, encoding, settings.values['points_organized'])
 
@@ -610,6 +638,7 @@ class RegisterNode(Node):
                 'processing_ms_median': statistics.median(self._process_ms) if self._process_ms else float('nan'),
                 'dropped_total': sum(self._dropped.values()),
                 'dropped': dict(self._dropped),
+                'degraded': dict(self._degraded),
             }
 
     def _publish_diagnostics(self) -> None:
@@ -635,6 +664,7 @@ class RegisterNode(Node):
             ('processing_ms_median', f'{s["processing_ms_median"]:.1f}'),
             ('dropped_total', s['dropped_total']),
         ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
+        values += [(f'degraded.{k}', v) for k, v in sorted(s['degraded'].items())]
         status.values = [KeyValue(key=k, value=str(val)) for k, val in values]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

@@ -73,6 +73,25 @@ PARAMETERS: tuple[Parameter, ...] = (
     ),
     Parameter('filter', 'min', "TMRP's reference filter (method tmrp only).", ('min', 'max', 'none')),
     Parameter('discontinuity_ratio', 0.05, 'zbuffer: skip triangles with (z_max - z_min) > ratio * z_min.'),
+    Parameter(
+        'edge_completion',
+        True,
+        'zbuffer: every valid depth sample also owns its footprint (half a source pixel beyond silhouettes, gaps '
+        'and the border; lone samples, one-pixel cables); the mesh alone when false.',
+    ),
+    Parameter(
+        'edge_guide',
+        'none',
+        'rgb: subscribe rgb/image_rect_color and let its colours decide the pixels within half a source pixel of '
+        'each registered depth edge (foreground or background side); none: unguided.',
+        ('none', 'rgb'),
+    ),
+    Parameter(
+        'guide_max_offset',
+        0.02,
+        'edge_guide rgb: seconds between the depth stamp and the nearest RGB image still used (0: exact only); a '
+        'frame without one is published unguided and counted (unguided_no_rgb).',
+    ),
     Parameter('depth_min', 0.0, 'Source depths at or below this are invalid, metres.'),
     Parameter('depth_max', 0.0, 'Source depths at or above this are invalid, metres; 0 means no limit.'),
     Parameter(
@@ -278,6 +297,7 @@ class Settings:
             'method': v['method'],
             'filter': v['filter'],
             'discontinuity_ratio': v['discontinuity_ratio'],
+            'edge_completion': v['edge_completion'],
             'depth_min_m': v['depth_min'],
             'depth_max_m': v['depth_max'] if v['depth_max'] > 0 else math.inf,
             'channel_interpolation': dict(self.interpolation),
@@ -422,6 +442,9 @@ def validate(values: Mapping[str, Any]) -> Settings:
         if mode not in CHANNEL_TRANSPORTS:
             msg = f'channel_image_transport entries must be one of {", ".join(CHANNEL_TRANSPORTS)}, got {mode!r}'
             raise ParameterError(msg)
+    if not merged['guide_max_offset'] >= 0:
+        msg = f'guide_max_offset must be >= 0 seconds, got {merged["guide_max_offset"]}'
+        raise ParameterError(msg)
     if not merged['rgb_max_offset'] >= 0:
         msg = f'rgb_max_offset must be >= 0 seconds, got {merged["rgb_max_offset"]}'
         raise ParameterError(msg)

@@ -35,7 +35,11 @@ def main(argv: list[str] | None = None) -> int:
 
     t0 = time.monotonic()
     for method in args.methods:
-        warm_up((method,), progress=lambda line: print(f'tmrp_ros_precompile: {line}', flush=True))
+        warm_up(
+            (method,),
+            progress=lambda line: print(f'tmrp_ros_precompile: {line}', flush=True),
+            guide=method == 'zbuffer',
+        )
     from tmrp_ros.ros.points import warm_up_points
     from tmrp_ros.ros.rvl import warm_up_rvl
 

@@ -40,7 +40,8 @@ def write_synthetic_bag(
     1 s + k * 0.1 s, message log times equal to the stamps, except that the camera_infos are logged info_delay_ns
     later (a driver that publishes the image before its camera_info). depth_transport: ``raw``, or ``png`` / ``rvl``
     for image_transport's ``depth/image_rect/compressedDepth``; ir_transport: ``raw`` or ``png`` (``ir/image/compressed``);
-    with_rgb: also ``rgb/image_rect_color`` (rgb8, a colour gradient in the target raster). Returns the frames written.
+    with_rgb: also ``rgb/image_rect_color`` (rgb8: the target camera's ray-cast view, a colour per material,
+    different for foreground and background). Returns the frames written.
     """
     from rosbags.typesys import Stores, get_typestore
 
@@ -73,11 +74,14 @@ def write_synthetic_bag(
     if with_rgb:
         topics['rgb'] = f'{NS}/rgb/image_rect_color'
         types_['rgb'] = 'sensor_msgs/msg/Image'
-        gy, gx = np.mgrid[0 : target.height, 0 : target.width]
-        colour = np.stack(
-            [gx * 255 // max(1, target.width - 1), gy * 255 // max(1, target.height - 1), 0 * gx + 77], -1
-        )
-        rgb_image = colour.astype(np.uint8)
+        palette = np.array([(0, 0, 0), (200, 190, 170), (20, 20, 20), (60, 120, 60), (40, 70, 160), (200, 60, 50),
+                            (240, 220, 40)], np.uint8)  # fmt: skip
+        extrinsic = synthetic.camera_pair(source_size, target_size, distorted=False)[2]
+        rgb_images = []
+        for k in range(frames):
+            truth = synthetic.render_frame(source, target, extrinsic, t=0.1 * k).truth
+            assert truth is not None
+            rgb_images.append(palette[np.clip(truth.material, 0, len(palette) - 1)])
 
     def compressed(hdr: Any, fmt_data: tuple[str, bytes]) -> Any:
         fmt, data = fmt_data
@@ -112,7 +116,7 @@ def write_synthetic_bag(
             if ir_transport != 'raw':
                 msgs['ir'] = compressed(dh, encode_compressed(frame.ir, 'mono16', 'png'))
             if with_rgb:
-                msgs['rgb'] = bagmsg.image(ts, rh, rgb_image, 'rgb8')
+                msgs['rgb'] = bagmsg.image(ts, rh, rgb_images[k], 'rgb8')
             for key in sorted(topics, key=lambda k: k.endswith('info')):  # images first, then the infos
                 delay = info_delay_ns if key.endswith('info') else 0
                 writer.write(conns[key], stamp + delay, serialize(msgs[key], types_[key]))
@@ -130,3 +134,20 @@ def read_bag(path: Path) -> dict[str, dict[int, Any]]:
             stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
             out.setdefault(conn.topic, {})[stamp] = msg
     return out
+
+
+def rewrite_bag(src: Path, dst: Path, mangle: Any) -> None:
+    """Copy a ROS 2 bag, passing every message through mangle(topic, k-th message of the topic, msg) -> msg."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    counts: dict[str, int] = {}
+    with AnyReader([src]) as reader, Writer(dst, version=9) as writer:
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=ts) for c in reader.connections}
+        for conn, t, raw in reader.messages():
+            k = counts.get(conn.topic, 0)
+            counts[conn.topic] = k + 1
+            msg = mangle(conn.topic, k, reader.deserialize(raw, conn.msgtype))
+            writer.write(conns[conn.id], t, ts.serialize_cdr(msg, conn.msgtype))

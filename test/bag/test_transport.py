@@ -15,7 +15,7 @@ from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.compressed import decode_compressed_depth
 from tmrp_ros.ros.launching import config_path
 from tmrp_ros.ros.params import load_yaml
-from tmrp_ros.testing import read_bag, write_synthetic_bag
+from tmrp_ros.testing import read_bag, rewrite_bag, write_synthetic_bag
 
 if TYPE_CHECKING:
     from pathlib import Path
@@ -81,23 +81,6 @@ def test_compressed_depth_output_decodes_to_the_raw_output(tmp_path: Path, raw_o
         np.testing.assert_array_equal(depth, want_depth[stamp])
 
 
-def _rewrite(src: Path, dst: Path, mangle: Any) -> None:
-    """Copy a bag, passing every message through mangle(topic, k-th message of the topic, msg) -> msg."""
-    from rosbags.highlevel import AnyReader
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_KILTED)
-    counts: dict[str, int] = {}
-    with AnyReader([src]) as reader, Writer(dst, version=9) as writer:
-        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=ts) for c in reader.connections}
-        for conn, t, raw in reader.messages():
-            k = counts.get(conn.topic, 0)
-            counts[conn.topic] = k + 1
-            msg = mangle(conn.topic, k, reader.deserialize(raw, conn.msgtype))
-            writer.write(conns[conn.id], t, ts.serialize_cdr(msg, conn.msgtype))
-
-
 @pytest.mark.parametrize(
     ('what', 'mangle'),
     [
@@ -117,7 +100,7 @@ def test_malformed_compressed_frames_are_dropped_and_counted(
             mangle(msg)
         return msg
 
-    _rewrite(tmp_path / 'good', tmp_path / 'bad', bad)
+    rewrite_bag(tmp_path / 'good', tmp_path / 'bad', bad)
     summary = register_bag(tmp_path / 'bad', tmp_path / 'out', values=VALUES)
     assert (summary.frames_in, summary.frames_out, dict(summary.dropped)) == (3, 2, {'EncodingError': 1}), what
     depth, _ = _registered(tmp_path / 'out')
@@ -137,8 +120,9 @@ def test_points_are_the_registered_depth_unprojected_with_the_rgb_colours(tmp_pa
     assert (summary.points_out, summary.points_without_rgb) == (2, 0)
     got = read_bag(tmp_path / 'out')
     _, target, _ = synthetic.camera_pair((80, 72), (320, 180), distorted=False)
-    rgb = msgconv.image_to_array(next(iter(read_bag(src)['/cam/rgb/image_rect_color'].values())))
+    rgb_of = read_bag(src)['/cam/rgb/image_rect_color']
     for stamp, cloud in got['/cam/depth_registered/points'].items():
+        rgb = msgconv.image_to_array(rgb_of[stamp])
         depth = msgconv.image_to_array(got['/cam/depth_registered/image_rect'][stamp])
         assert cloud.header.frame_id == 'rgb_optical_frame'
         assert [(f.name, f.offset, f.datatype, f.count) for f in cloud.fields] == [
@@ -178,7 +162,7 @@ def test_points_without_an_rgb_image_in_reach_are_counted(tmp_path: Path) -> Non
             msg.header.stamp.nanosec += 50_000_000
         return msg
 
-    _rewrite(src, tmp_path / 'shifted', shift)
+    rewrite_bag(src, tmp_path / 'shifted', shift)
     summary = register_bag(tmp_path / 'shifted', tmp_path / 'out', values=VALUES, points=True)
     assert (summary.frames_out, summary.points_out, summary.points_without_rgb) == (2, 0, 2)
     summary = register_bag(

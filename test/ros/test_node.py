@@ -58,7 +58,7 @@ def _pair(ros_env: dict[str, str], tmp_path: Path, pub: list[str], node: list[st
 
 
 def _expected(
-    rec: Recorder, stamp: int, method: str = 'zbuffer', calibration: str = 'rectified'
+    rec: Recorder, stamp: int, method: str = 'zbuffer', calibration: str = 'rectified', guide: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
     depth_info = next(iter(rec.msgs['depth/camera_info'].values()))
     rgb_info = next(iter(rec.msgs['rgb/camera_info'].values()))
@@ -71,7 +71,7 @@ def _expected(
     )
     depth = msgconv.image_to_array(rec.msgs['depth/image_rect'][stamp])
     ir = msgconv.image_to_array(rec.msgs['ir/image'][stamp])
-    res = reg.register(depth, {'ir': ir})
+    res = reg.register(depth, {'ir': ir}, guide=guide)
     return res.depth, res.channels['ir']
 
 

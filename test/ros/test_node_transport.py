@@ -156,3 +156,31 @@ def _expected_small(source: CameraModel, target: CameraModel, depth: np.ndarray)
 
     settings = validate(load_yaml(config_path('synthetic.yaml')))
     return Registration(source, target, settings.extrinsic, **settings.registration_options).register(depth).depth
+
+
+def test_edge_guide_rgb_gives_the_cores_guided_frames(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
+    """edge_guide:=rgb: each frame equals the core's registration guided by the RGB image of its stamp."""
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image
+
+    rec = _recorder(ros_node, {'rgb/image_rect_color': (Image, qos_profile_sensor_data)})
+    pub = ['-p', 'source_width:=160', '-p', 'target_width:=640', '-p', 'cache_frames:=3', '-p', 'rate:=4.0']
+    node = [*NODE, '-p', 'edge_guide:=rgb', '-p', 'guide_max_offset:=0.0']
+    inputs = ('depth/image_rect', 'ir/image', 'rgb/image_rect_color')
+
+    def matched() -> list[int]:
+        return rec.common(*inputs, 'depth_registered/image_rect', 'ir_registered/image')
+
+    with _pair(ros_env, tmp_path, pub, node):
+        assert spin_until(ros_node, lambda: len(matched()) >= 3, STARTUP_S), (tmp_path / 'node.log').read_text()[-3000:]
+    changed = 0
+    for stamp in matched()[:3]:
+        rgb = msgconv.image_to_array(rec.msgs['rgb/image_rect_color'][stamp])
+        want_depth, want_ir = _expected(rec, stamp, guide=rgb)
+        plain, _ = _expected(rec, stamp)
+        np.testing.assert_array_equal(
+            msgconv.image_to_array(rec.msgs['depth_registered/image_rect'][stamp]), want_depth
+        )
+        np.testing.assert_array_equal(msgconv.image_to_array(rec.msgs['ir_registered/image'][stamp]), want_ir)
+        changed += int((want_depth != plain).sum())
+    assert changed > 0  # the guide moved pixels, so the equality above shows the node applied it

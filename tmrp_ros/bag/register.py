@@ -25,6 +25,7 @@ from tmrp_ros.bag.reader import COMPRESSED, IMAGE, INFO, BagError, UsageError, _
 from tmrp_ros.bag.topics import Topics, pick_topics
 from tmrp_ros.bag.workers import Registrar, Sink
 from tmrp_ros.core import CameraModel, TmrpError
+from tmrp_ros.core.guide import apply_guide, check_guide, target_px_per_source_px
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.compressed import CompressedDepthConfig, encode_compressed_depth, message_to_array
 from tmrp_ros.ros.params import Settings, validate
@@ -52,6 +53,9 @@ class Summary:
     #: clouds written (--points), and frames whose cloud was skipped for want of an RGB image near their stamp
     points_out: int = 0
     points_without_rgb: int = 0
+    #: edge_guide rgb: frames guided by an RGB image, and frames written unguided for want of one near their stamp
+    guided: int = 0
+    unguided: int = 0
 
     def text(self) -> str:
         """One paragraph for the terminal."""
@@ -63,6 +67,11 @@ class Summary:
             parts.append(
                 f'points: {self.points_out} clouds; {self.points_without_rgb} frames had no RGB image within '
                 'rgb_max_offset'
+            )
+        if self.guided or self.unguided:
+            parts.append(
+                f'RGB guide: {self.guided} frames guided; {self.unguided} had no RGB image within guide_max_offset '
+                'and were written unguided'
             )
         if self.dropped:
             parts.append('dropped: ' + ', '.join(f'{k} {v}' for k, v in sorted(self.dropped.items())))
@@ -181,7 +190,8 @@ def register_bag(
     t_start = time.monotonic()
     try:
         with _open_reader(src) as reader:
-            picked = pick_topics(reader, topics or {}, settings.channels, points=points)
+            guided = settings.values['edge_guide'] == 'rgb'
+            picked = pick_topics(reader, topics or {}, settings.channels, points=points or guided)
             units_m: float | None = None
             if picked.realsense:
                 settings, units_m = _realsense_prelude(reader, picked, settings, values)
@@ -293,13 +303,26 @@ def _run(
     clouds: dict[CameraModel, PointCloudBuilder] = {}
 
     def _drain_one() -> None:
-        future, hdr, log_time, info, encodings, timestamp, depth_stamp, target = inflight.popleft()
+        future, hdr, log_time, info, encodings, timestamp, depth_stamp, source, target = inflight.popleft()
         try:
             result = future.result()
         except TmrpError as err:
             summary.dropped[type(err).__name__] += 1
             return
-        rgb = _nearest_rgb(rgb_seen, depth_stamp, settings) if out.points is not None else None
+        if settings.values['edge_guide'] == 'rgb':
+            guide = _nearest_rgb(rgb_seen, depth_stamp, settings.values['guide_max_offset'])
+            if guide is None or guide[0].dtype.name != 'uint8':
+                summary.unguided += 1
+            else:
+                img = guide[0] if guide[0].ndim == 2 else guide[0][..., :3]
+                result, _changed = apply_guide(
+                    result,
+                    check_guide(img, target.height, target.width),
+                    settings.values['discontinuity_ratio'],
+                    target_px_per_source_px(source, target),
+                )
+                summary.guided += 1
+        rgb = _nearest_rgb(rgb_seen, depth_stamp, settings.values['rgb_max_offset']) if out.points is not None else None
         if out.points is not None and rgb is None:
             summary.points_without_rgb += 1
 
@@ -369,7 +392,7 @@ def _run(
         hdr = bagmsg.header(ts, int(src_stamp.sec) * 1_000_000_000 + int(src_stamp.nanosec), frame_id)
         encodings = {name: enc for name, (_, enc) in decoded.items()}
         future = registrar.submit(source, target, settings, depth, chans)
-        inflight.append((future, hdr, log_time, target_info, encodings, log_time, _stamp_ns(depth_msg), target))
+        inflight.append((future, hdr, log_time, target_info, encodings, log_time, _stamp_ns(depth_msg), source, target))
         while len(inflight) > 2:
             _drain_one()
         bar.update(log_time, summary.frames_out)
@@ -493,12 +516,12 @@ def _points_message(ts: Any, hdr: Any, cloud: Any) -> Any:
     return ts.serialize_cdr(msg, POINTS)
 
 
-def _nearest_rgb(seen: Any, stamp: int, settings: Settings) -> tuple[Any, str] | None:
-    """The decoded RGB image nearest ``stamp`` within rgb_max_offset, or None (an undecodable one counts as none)."""
+def _nearest_rgb(seen: Any, stamp: int, max_offset_s: float) -> tuple[Any, str] | None:
+    """The decoded RGB image nearest ``stamp`` within max_offset_s, or None (an undecodable one counts as none)."""
     if not seen:
         return None
     best_stamp, best = min(seen, key=lambda item: abs(item[0] - stamp))
-    if abs(best_stamp - stamp) > settings.values['rgb_max_offset'] * 1e9:
+    if abs(best_stamp - stamp) > max_offset_s * 1e9:
         return None
     try:
         return message_to_array(best, depth=False)

@@ -134,7 +134,7 @@ def _rgb_image(topics: dict[str, str], given: str | None, ns: str) -> str:
         found = _image_topic(topics, base, depth=False)
         if found:
             return found
-    msg = f'--points needs the RGB image: none found under {ns}/rgb or {ns}/color; give --rgb-topic'
+    msg = f'--points and edge_guide rgb need the RGB image: none found under {ns}/rgb or {ns}/color; give --rgb-topic'
     raise BagError(msg)
 
 
@@ -172,7 +172,7 @@ def _realsense_topics(
         chans[name] = topic
     rgb_image = args_topics.get('rgb_image') or f'{colour_root}/image/data'
     if points and topics.get(rgb_image) not in (IMAGE, COMPRESSED):
-        msg = f'--points needs the RGB image: {rgb_image} is not in the bag'
+        msg = f'--points and edge_guide rgb need the RGB image: {rgb_image} is not in the bag'
         raise BagError(msg)
     return Topics(
         depth=depth,

@@ -86,16 +86,12 @@ def apply_guide(
     guide_kernels.front_edges(depth_m, ratio, seeds)
     if seeds.all():
         return result, 0
-    dist, labels = cv2.distanceTransformWithLabels(seeds, cv2.DIST_L2, cv2.DIST_MASK_5, labelType=cv2.DIST_LABEL_PIXEL)
-    edge_idx = np.flatnonzero(seeds == 0)
-    label_to_edge = np.zeros(int(labels.max()) + 1, np.int64)
-    label_to_edge[labels.ravel()[edge_idx]] = edge_idx
-    nearest_edge = label_to_edge[labels]
+    dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     donors = np.empty(depth_m.shape, np.int64)
     zone = GUIDE_ZONE_SRC_PX * px_per_source_px + 1.0
     reach = max(2, math.ceil(GUIDE_REACH_SRC_PX * px_per_source_px))
     changed = guide_kernels.guide_donors(
-        depth_m, guide, dist, nearest_edge, ratio, zone, reach, GUIDE_MIN_CONTRAST, GUIDE_MARGIN, donors
+        depth_m, guide, dist, ratio, zone, reach, GUIDE_MIN_CONTRAST, GUIDE_MARGIN, donors
     )
     if changed == 0:
         return result, 0

@@ -44,6 +44,9 @@ CHUNK = 32
 #: row it bounds (1 left, -1 right, 0 horizontal).
 QUAD_COLS = 23
 
+#: Three inverse depths in a row are one plane when their second difference is within this share of the larger step.
+PLANAR_TOLERANCE = 0.1
+
 #: (samples, quads, chunk_lo, chunk_hi) of no footprint: what the z-buffer kernels take without edge completion.
 NO_FOOTPRINTS = (np.empty(0, np.int64), np.empty((0, QUAD_COLS)), np.empty(0), np.empty(0))
 
@@ -113,24 +116,40 @@ def _inverse_depth_slope(
     d(1/depth) per source pixel along (di, dj) at sample (i, j), from the neighbours on its own surface.
 
     A neighbour is on the sample's surface when it is valid (> 0, finite) and its depth differs by at most ratio
-    times the smaller one; central difference with both, one-sided with one, 0 with none.
+    times the smaller one; central difference with both, one-sided with one, 0 with none. Both neighbours also
+    count when the three inverse depths lie on a line (second difference within PLANAR_TOLERANCE of the steps): a
+    plane seen at a grazing angle, whose steps exceed the ratio and whose cells the guard therefore drops.
     """
     hs, ws = depth.shape
-    d = float(depth[j, i]) * depth_scale
-    w = 1.0 / d
-    total = 0.0
-    n = 0
-    for sgn in (-1, 1):
+    w = 1.0 / (float(depth[j, i]) * depth_scale)
+    d = 1.0 / w
+    wn = (np.nan, np.nan)
+    near = (False, False)
+    for k in range(2):
+        sgn = 2 * k - 1
         jj = j + sgn * dj
         ii = i + sgn * di
         if jj < 0 or jj >= hs or ii < 0 or ii >= ws:
             continue
         dn = float(depth[jj, ii]) * depth_scale
-        if not (dn > 0.0 and dn < np.inf) or abs(dn - d) > ratio * min(dn, d):
+        if not (dn > 0.0 and dn < np.inf):
             continue
-        total += sgn * (1.0 / dn - w)
-        n += 1
-    return total / n if n > 0 else 0.0
+        if k == 0:
+            wn = (1.0 / dn, wn[1])
+            near = (abs(dn - d) <= ratio * min(dn, d), near[1])
+        else:
+            wn = (wn[0], 1.0 / dn)
+            near = (near[0], abs(dn - d) <= ratio * min(dn, d))
+    lo, hi = wn
+    if not math.isnan(lo) and not math.isnan(hi):
+        step = max(abs(hi - w), abs(w - lo))
+        if (near[0] and near[1]) or abs(hi - 2.0 * w + lo) <= PLANAR_TOLERANCE * step:
+            return 0.5 * (hi - lo)
+    if near[1]:
+        return hi - w
+    if near[0]:
+        return w - lo
+    return 0.0
 
 
 @njit(cache=True, nogil=True, inline='always')

@@ -7,14 +7,15 @@ Sampled at its pixel centres, a depth camera says only that a silhouette lies so
 and first background sample: edge completion (:mod:`.footprints`) puts it half-way, so the truth is within half a
 source pixel of the registered edge either way. The target camera's image resolves it: guide_donors looks at every
 pixel within ``zone_px`` of a *front edge* (a filled pixel with a 4-neighbour that is empty or farther by the
-discontinuity ratio) and, in its window of radius ``reach_px``, splits the pixels into the nearest front edge's side
-(its depth within the ratio, or nearer) and the rest (farther or empty). From the pixels of each side that lie outside
-the zone (where the registration is certain; all of its pixels for a side that has none there, a cable) it takes
-their mean colour; when the two differ by at least
-``min_contrast`` and the pixel's colour, projected on the line between them, lies clearly on one side (beyond
-0.5 +/- ``margin``), the pixel takes that side: it keeps its value when it is already on it, else it copies the
-nearest pixel of that side (depth and channels, so they stay one measurement) or becomes empty when that pixel is
-empty (an occlusion shadow, a valid gap). Where the colours do not decide, nothing changes.
+discontinuity ratio) and, in its window of radius ``reach_px``, sorts the pixels into classes: up to N_LEVELS
+surfaces (the nearest depth and what lies within the ratio of it, then the nearest beyond, ...) and the empty pixels.
+From the pixels of each class that lie outside
+the zone (where the registration is certain; all of its pixels for a class that has none there, a cable) it takes
+their mean colour. The class whose colour is nearest the pixel's wins when it differs from the pixel's own class' by
+at least ``min_contrast`` and the pixel's colour, projected on the line between the two, lies beyond
+0.5 + ``margin`` toward it; the pixel then copies the nearest pixel of the winning class or of any class of the
+same colour (a shadow is empty but shows its background's colour: whichever is nearer), depth and channels
+together, or becomes empty when that pixel is empty. Where the colours do not decide, nothing changes.
 
 Decisions read the unguided result only (never a pixel already changed), so the result does not depend on the
 thread count. (H, W) row-major, depth as float32 metres (NaN empty) for the decisions.
@@ -57,12 +58,27 @@ def front_edges(depth_m: np.ndarray, ratio: float, out: np.ndarray) -> None:
             out[y, x] = 0 if edge else 1
 
 
+#: Classes of a window's pixels: up to N_LEVELS depth levels (surfaces, nearest first), then the empty pixels.
+N_LEVELS = 4
+N_CLASSES = N_LEVELS + 1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _class_of(z: float, refs: np.ndarray, n_refs: int, grow: float) -> int:
+    """The class of depth z: the first level whose reference it is within (1 + ratio) of, the last level, or empty."""
+    if math.isnan(z):
+        return N_LEVELS
+    for k in range(n_refs):
+        if z <= refs[k] * grow:
+            return k
+    return n_refs - 1
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def guide_donors(
     depth_m: np.ndarray,
     rgb: np.ndarray,
     dist_px: np.ndarray,
-    nearest_edge: np.ndarray,
     ratio: float,
     zone_px: float,
     reach_px: int,
@@ -75,17 +91,19 @@ def guide_donors(
 
     depth_m (H, W) float32 (NaN empty): the unguided registration; rgb (H, W, C) uint8 (C = 3 colour or 1 grey) in the
     same raster; dist_px (H, W) float32: each pixel's distance to the nearest front edge (front_edges, then a
-    distance transform), nearest_edge (H, W) int64 the flat index of that edge pixel. Writes donors (H, W) int64 (KEEP, EMPTY or a flat pixel index, see the module docstring).
+    distance transform). Writes donors (H, W) int64 (KEEP, EMPTY or a flat pixel index, see the module docstring).
     """
     height, width = depth_m.shape
     n_c = rgb.shape[2]
     grow = 1.0 + ratio
     changed = np.zeros(height, np.int64)
     for y in prange(height):
-        mf = np.empty(n_c)
-        mo = np.empty(n_c)
-        mfz = np.empty(n_c)
-        moz = np.empty(n_c)
+        refs = np.empty(N_LEVELS)
+        mean = np.empty((N_CLASSES, n_c))
+        mean_all = np.empty((N_CLASSES, n_c))
+        count = np.empty(N_CLASSES, np.int64)
+        count_all = np.empty(N_CLASSES, np.int64)
+        cand = np.empty(N_CLASSES, np.bool_)
         for x in range(width):
             donors[y, x] = KEEP
             if dist_px[y, x] > zone_px:
@@ -94,71 +112,87 @@ def guide_donors(
             y1 = min(height - 1, y + reach_px)
             x0 = max(0, x - reach_px)
             x1 = min(width - 1, x + reach_px)
-            # the two sides are those of the nearest front edge: its surface (and anything nearer), the rest
-            ey = nearest_edge[y, x] // width
-            limit = depth_m[ey, nearest_edge[y, x] - ey * width] * grow
-            mf[:] = 0.0
-            mo[:] = 0.0
-            mfz[:] = 0.0
-            moz[:] = 0.0
-            nf = 0
-            no = 0
-            nfz = 0
-            noz = 0
+            # the window's surfaces: nearest depth, then the nearest beyond its ratio, ...
+            n_refs = 0
+            floor = 0.0
+            while n_refs < N_LEVELS:
+                zmin = np.inf
+                for yy in range(y0, y1 + 1):
+                    for xx in range(x0, x1 + 1):
+                        z = depth_m[yy, xx]
+                        if z > floor and z < zmin:
+                            zmin = z
+                if zmin == np.inf:
+                    break
+                refs[n_refs] = zmin
+                n_refs += 1
+                floor = zmin * grow
+            if n_refs == 0:
+                continue
+            # each class' mean colour, from the pixels outside the zone (all of its pixels when it has none there)
+            mean[:] = 0.0
+            mean_all[:] = 0.0
+            count[:] = 0
+            count_all[:] = 0
             for yy in range(y0, y1 + 1):
                 for xx in range(x0, x1 + 1):
-                    front = depth_m[yy, xx] <= limit  # False for NaN (empty)
+                    k = _class_of(depth_m[yy, xx], refs, n_refs, grow)
                     certain = dist_px[yy, xx] > zone_px
                     for c in range(n_c):
                         val = float(rgb[yy, xx, c])
-                        if front:
-                            if certain:
-                                mf[c] += val
-                            mfz[c] += val
-                        else:
-                            if certain:
-                                mo[c] += val
-                            moz[c] += val
-                    nf += front and certain
-                    no += (not front) and certain
-                    nfz += front
-                    noz += not front
-            # a side with no pixel outside the zone (a cable, a thin edge) takes its colour from all of its pixels
-            if nf == 0:
-                mf[:] = mfz
-                nf = nfz
-            if no == 0:
-                mo[:] = moz
-                no = noz
-            if nf == 0 or no == 0:
+                        mean_all[k, c] += val
+                        if certain:
+                            mean[k, c] += val
+                    count_all[k] += 1
+                    count[k] += certain
+            best = -1
+            best_d2 = np.inf
+            for k in range(N_CLASSES):
+                if count[k] == 0:
+                    count[k] = count_all[k]
+                    mean[k, :] = mean_all[k, :]
+                if count[k] == 0:
+                    continue
+                d2 = 0.0
+                for c in range(n_c):
+                    mean[k, c] /= count[k]
+                    dc = float(rgb[y, x, c]) - mean[k, c]
+                    d2 += dc * dc
+                if d2 < best_d2:
+                    best_d2 = d2
+                    best = k
+            here = _class_of(depth_m[y, x], refs, n_refs, grow)
+            # an empty pixel showing a background's colour may be that background's occlusion shadow: only the
+            # nearest surface fills empty pixels
+            if best == here or (here == N_LEVELS and best != 0):
                 continue
+            # decisive only when the pixel's colour lies clearly on the best class' side of its own class' colour
             contrast2 = 0.0
             proj = 0.0
             for c in range(n_c):
-                mf[c] /= nf
-                mo[c] /= no
-                dc = mf[c] - mo[c]
+                dc = mean[best, c] - mean[here, c]
                 contrast2 += dc * dc
-                proj += (float(rgb[y, x, c]) - mo[c]) * dc
-            if contrast2 < min_contrast * min_contrast:
+                proj += (float(rgb[y, x, c]) - mean[here, c]) * dc
+            if contrast2 < min_contrast * min_contrast or proj / contrast2 <= 0.5 + margin:
                 continue
-            t = proj / contrast2  # 0 at the rest's colour, 1 at the front's
-            want_front = t > 0.5 + margin
-            if not want_front and not t < 0.5 - margin:
-                continue
-            here_front = depth_m[y, x] <= limit
-            if here_front == want_front:
-                continue
-            # the nearest pixel of the wanted side (raster order breaks ties)
-            best = np.inf
+            # classes that look like the best one (a shadow shows its background's colour): the nearest pixel of any
+            for k in range(N_CLASSES):
+                cand[k] = k == best
+                if count[k] > 0 and k != here and N_LEVELS in (k, best):
+                    d2 = 0.0
+                    for c in range(n_c):
+                        dc = mean[k, c] - mean[best, c]
+                        d2 += dc * dc
+                    cand[k] = d2 < min_contrast * min_contrast
+            near = np.inf
             pick = -1
             for yy in range(y0, y1 + 1):
                 for xx in range(x0, x1 + 1):
-                    if (depth_m[yy, xx] <= limit) != want_front:
+                    if not cand[_class_of(depth_m[yy, xx], refs, n_refs, grow)]:
                         continue
                     d2 = float((yy - y) * (yy - y) + (xx - x) * (xx - x))
-                    if d2 < best:
-                        best = d2
+                    if d2 < near:
+                        near = d2
                         pick = yy * width + xx
             if pick < 0:
                 continue

@@ -19,6 +19,7 @@ import math
 from typing import TYPE_CHECKING, Any
 
 import cv2
+import numba
 import numpy as np
 
 from tmrp_ros.core.errors import InputError
@@ -86,12 +87,14 @@ def apply_guide(
     guide_kernels.front_edges(depth_m, ratio, seeds)
     if seeds.all():
         return result, 0
-    dist = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    radius = int(GUIDE_ZONE_SRC_PX * px_per_source_px + 1.0)  # the zone: a disc of this radius about every front edge
+    disc = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1, 2 * radius + 1))
+    zone = cv2.dilate((seeds == 0).view(np.uint8), disc)
     donors = np.empty(depth_m.shape, np.int64)
-    zone = GUIDE_ZONE_SRC_PX * px_per_source_px + 1.0
     reach = max(2, math.ceil(GUIDE_REACH_SRC_PX * px_per_source_px))
+    step = 2 if px_per_source_px >= 4.0 else 1
     changed = guide_kernels.guide_donors(
-        depth_m, guide, dist, ratio, zone, reach, GUIDE_MIN_CONTRAST, GUIDE_MARGIN, donors
+        depth_m, guide, zone, ratio, reach, GUIDE_MIN_CONTRAST, GUIDE_MARGIN, step, numba.get_num_threads(), donors
     )
     if changed == 0:
         return result, 0

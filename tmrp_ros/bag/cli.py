@@ -68,7 +68,7 @@ def _register_options(parser: argparse.ArgumentParser) -> None:
         metavar='NAME=TOPIC',
         help='e.g. ir=/cam/ir',
     )
-    parser.add_argument('--rgb-topic', help='RGB image for --points (raw or /compressed)')
+    parser.add_argument('--rgb-topic', help='RGB image for --points and -p edge_guide:=rgb (raw or /compressed)')
     parser.add_argument(
         '--output-transport',
         default='raw',

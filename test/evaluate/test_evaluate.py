@@ -82,3 +82,19 @@ def test_the_band_is_both_sides_of_a_projected_edge() -> None:
     row = band[24]
     # samples 5 and 6 sit at target columns 21.5 and 25.5: within 1.5 * 4 + 0.5 px of them
     assert row[16:32].all() and not row[9:15].any() and not row[33:40].any()  # noqa: PT018
+
+
+def test_unreadable_recordings_are_skipped_with_their_reason(tmp_path: Path) -> None:
+    """A recording that is not one gets a note in the report, and the rest of the evaluation is written."""
+    data = tmp_path / 'data'
+    (data / 'azure-kinect').mkdir(parents=True)
+    (data / 'realsense').mkdir()
+    (data / 'azure-kinect' / 'recording.mkv').write_text('junk')
+    (data / 'realsense' / 'single_depth_color_640x480.bag').write_text('junk')
+    out = tmp_path / 'out'
+    args = ['--size', 'small', '--scenes', 'person', '--methods', 'zbuffer', '--no-pictures', '--data', str(data)]
+    assert main([*args, '--out', str(out)]) == 0
+    text = (out / 'report.md').read_text()
+    assert 'Azure Kinect recording skipped' in text and 'not a Matroska' in text  # noqa: PT018
+    assert 'RealSense recording skipped' in text
+    assert '| person | zbuffer |' in text

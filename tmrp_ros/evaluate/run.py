@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from tmrp_ros.core import Registration
+from tmrp_ros.core import Registration, TmrpError
 from tmrp_ros.core import synthetic as syn
 from tmrp_ros.evaluate import metrics
 from tmrp_ros.evaluate.scenes import SCENES, EvalScene
@@ -204,6 +204,8 @@ def evaluate_real(data_dir: Path) -> tuple[list[RealResult], list[str]]:
             )
         except ImportError as err:
             notes.append(f'Azure Kinect recording skipped: {err} (pip install av)')
+        except TmrpError as err:
+            notes.append(f'Azure Kinect recording skipped: {err}')
     else:
         notes.append(f'Azure Kinect recording skipped: {k4a_mkv} not found')
     rs_bag = data_dir / 'realsense' / 'single_depth_color_640x480.bag'
@@ -233,6 +235,8 @@ def evaluate_real(data_dir: Path) -> tuple[list[RealResult], list[str]]:
             )
         except ImportError as err:
             notes.append(f'RealSense recording skipped: {err} (pip install rosbags)')
+        except TmrpError as err:
+            notes.append(f'RealSense recording skipped: {err}')
     else:
         notes.append(f'RealSense recording skipped: {rs_bag} not found')
     return results, notes

@@ -29,7 +29,7 @@ def test_the_report_holds_the_tables_and_pictures(report: Path) -> None:
     text = (report / 'report.md').read_text()
     assert '| person | zbuffer+rgb |' in text
     assert '| person | zbuffer-mesh |' in text
-    for name in ('person_errors.png', 'person_band_zoom.png', 'person_side_by_side.png'):
+    for name in ('person_errors.png', 'person_band_zoom.png', 'person_side_by_side.jpg'):
         assert (report / name).stat().st_size > 1000
         assert f'![{name}]({name})' in text
     if (DEFAULT_DATA / 'azure-kinect' / 'recording.mkv').exists():

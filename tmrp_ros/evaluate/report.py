@@ -25,6 +25,21 @@ MISSED = (220, 120, 30)
 PICTURE_METHODS = ('zbuffer-mesh', 'zbuffer', 'zbuffer+rgb', 'k4a', 'rs.align')
 
 
+#: Pictures wider than this are scaled down (the report stays a few MB).
+MAX_WIDTH_PX = 1920
+
+
+def write_picture(out_dir: Path, stem: str, img: NDArray[Any], *, photo: bool = False, nearest: bool = False) -> str:
+    """Write img (BGR) as stem.png, or stem.jpg (quality 88) for photographs, at most MAX_WIDTH_PX wide."""
+    if img.shape[1] > MAX_WIDTH_PX:
+        h = round(img.shape[0] * MAX_WIDTH_PX / img.shape[1])
+        img = cv2.resize(img, (MAX_WIDTH_PX, h), interpolation=cv2.INTER_NEAREST if nearest else cv2.INTER_AREA)
+    name = f'{stem}.jpg' if photo else f'{stem}.png'
+    params = [cv2.IMWRITE_JPEG_QUALITY, 88] if photo else [cv2.IMWRITE_PNG_COMPRESSION, 9]
+    cv2.imwrite(str(out_dir / name), img, params)
+    return name
+
+
 def colourise(depth_m: NDArray[np.floating], lo: float, hi: float) -> NDArray[Any]:
     """(H, W, 3) BGR: depth through a turbo colour map between lo and hi metres, black where empty."""
     d = np.asarray(depth_m, np.float64)
@@ -95,14 +110,12 @@ def scene_pictures(res: SceneResult, out_dir: Path) -> list[str]:
             over = colourise(got[m], lo, hi)
             blend = np.where(np.isfinite(got[m])[..., None], (0.75 * over + 0.25 * rgb_bgr).astype(np.uint8), rgb_bgr)
             panels.append(_label(blend, f'{m} over RGB'))
-    files.append(f'{name}_side_by_side.png')
-    cv2.imwrite(str(out_dir / files[-1]), np.hstack(panels))
+    files.append(write_picture(out_dir, f'{name}_side_by_side', np.hstack(panels), photo=True))
     # error maps of the methods, one row
     maps = [_label(error_map(got[m], res), m) for m in PICTURE_METHODS if m in got]
-    files.append(f'{name}_errors.png')
-    cv2.imwrite(str(out_dir / files[-1]), np.vstack([np.hstack(maps[i : i + 2]) if i + 1 < len(maps) else
+    files.append(write_picture(out_dir, f'{name}_errors', np.vstack([np.hstack(maps[i : i + 2]) if i + 1 < len(maps) else
                                                      np.hstack([maps[i], np.zeros_like(maps[i])])
-                                                     for i in range(0, len(maps), 2)]))  # fmt: skip
+                                                     for i in range(0, len(maps), 2)])))  # fmt: skip
     # a band zoom: nearest-upscaled crops of the error maps and the truth
     size = max(32, w // 10)
     y0, x0 = _zoom_window(res, size)
@@ -113,8 +126,7 @@ def scene_pictures(res: SceneResult, out_dir: Path) -> list[str]:
 
     crops = [_label(zoom(colourise(truth.depth_m, lo, hi)), 'truth')]
     crops += [_label(zoom(error_map(got[m], res)), m) for m in PICTURE_METHODS if m in got]
-    files.append(f'{name}_band_zoom.png')
-    cv2.imwrite(str(out_dir / files[-1]), np.hstack(crops))
+    files.append(write_picture(out_dir, f'{name}_band_zoom', np.hstack(crops), nearest=True))
     return files
 
 
@@ -146,9 +158,7 @@ def real_pictures(res: RealResult, out_dir: Path, stem: str) -> list[str]:
         np.hstack([r, np.zeros((r.shape[0], width - r.shape[1], 3), np.uint8)]) if r.shape[1] < width else r
         for r in rows
     ]
-    name = f'{stem}_side_by_side.png'
-    cv2.imwrite(str(out_dir / name), np.vstack(rows))
-    return [name]
+    return [write_picture(out_dir, f'{stem}_side_by_side', np.vstack(rows), photo=True)]
 
 
 def pct(x: float) -> str:

@@ -73,3 +73,23 @@ def test_frames_without_an_rgb_image_in_reach_are_written_unguided_and_counted(t
         np.testing.assert_array_equal(msgconv.image_to_array(got[stamp]), res.depth)
     summary = register_bag(tmp_path / 'shifted', tmp_path / 'out2', values={**VALUES, 'guide_max_offset': 0.06})
     assert (summary.guided, summary.unguided) == (2, 0)
+
+
+def test_an_rgb_image_of_another_size_is_counted_and_the_frame_written_unguided(tmp_path: Path) -> None:
+    src = tmp_path / 'in'
+    frames = write_synthetic_bag(src, frames=2, with_rgb=True)
+
+    def shrink(topic: str, k: int, msg: Any) -> Any:
+        if topic.endswith('image_rect_color'):  # half the target's size
+            small = msgconv.image_to_array(msg)[::2, ::2].copy()
+            msg.height, msg.width = small.shape[:2]
+            msg.step = small.shape[1] * 3
+            msg.data = small.reshape(-1)
+        return msg
+
+    rewrite_bag(src, tmp_path / 'small', shrink)
+    summary = register_bag(tmp_path / 'small', tmp_path / 'out', values=VALUES)
+    assert (summary.frames_out, summary.guided, summary.unguided) == (2, 0, 2)
+    got = read_bag(tmp_path / 'out')['/cam/depth_registered/image_rect']
+    for res, stamp in zip(_core(frames, None), sorted(got), strict=True):
+        np.testing.assert_array_equal(msgconv.image_to_array(got[stamp]), res.depth)

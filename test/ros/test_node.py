@@ -58,11 +58,17 @@ def _pair(ros_env: dict[str, str], tmp_path: Path, pub: list[str], node: list[st
 
 
 def _expected(
-    rec: Recorder, stamp: int, method: str = 'zbuffer', calibration: str = 'rectified', guide: np.ndarray | None = None
+    rec: Recorder,
+    stamp: int,
+    method: str = 'zbuffer',
+    calibration: str = 'rectified',
+    guide: np.ndarray | None = None,
+    edge_completion: bool = True,
 ) -> tuple[np.ndarray, np.ndarray]:
     depth_info = next(iter(rec.msgs['depth/camera_info'].values()))
     rgb_info = next(iter(rec.msgs['rgb/camera_info'].values()))
-    settings = validate(load_yaml(config_path('synthetic.yaml')) | {'channels': ['ir'], 'method': method})
+    values = {'channels': ['ir'], 'method': method, 'edge_completion': edge_completion}
+    settings = validate(load_yaml(config_path('synthetic.yaml')) | values)
     reg = Registration(
         CameraModel.from_camera_info(depth_info, calibration),  # type: ignore[arg-type]
         CameraModel.from_camera_info(rgb_info, calibration),  # type: ignore[arg-type]
@@ -124,7 +130,7 @@ def test_registered_frames_equal_the_core_bit_for_bit(
 
 
 def test_parameters_change_at_runtime(ros_env: dict[str, str], ros_node: Any, tmp_path: Path) -> None:
-    """A valid method change takes effect on the next frames; an invalid one is rejected with its reason."""
+    """A valid method (and edge completion) change takes effect on the next frames; an invalid one is rejected."""
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
 
@@ -146,9 +152,20 @@ def test_parameters_change_at_runtime(ros_env: dict[str, str], ros_node: Any, tm
         n_before = len(_matched(rec))
         assert spin_until(ros_node, lambda: len(_matched(rec)) >= n_before + 4, 30.0)
         assert time.monotonic() - t_set < 30.0
+        stamp = _matched(rec)[-1]
+        want_depth, _ = _expected(rec, stamp, method='splat')
+        got = msgconv.image_to_array(rec.msgs['depth_registered/image_rect'][stamp])
+        np.testing.assert_array_equal(got, want_depth)
+        mesh = client.set_parameters([Parameter('method', value='zbuffer'), Parameter('edge_completion', value=False)])
+        assert spin_until(ros_node, mesh.done, 10.0)
+        assert all(r.successful for r in mesh.result().results)  # type: ignore[union-attr]
+        n_before = len(_matched(rec))
+        assert spin_until(ros_node, lambda: len(_matched(rec)) >= n_before + 4, 30.0)
     stamp = _matched(rec)[-1]
-    want_depth, _ = _expected(rec, stamp, method='splat')
-    np.testing.assert_array_equal(msgconv.image_to_array(rec.msgs['depth_registered/image_rect'][stamp]), want_depth)
+    want_depth, _ = _expected(rec, stamp, edge_completion=False)
+    got = msgconv.image_to_array(rec.msgs['depth_registered/image_rect'][stamp])
+    np.testing.assert_array_equal(got, want_depth)
+    assert (got != _expected(rec, stamp)[0]).any()  # the footprints are gone
 
 
 def _watch_diagnostics(node: Any) -> dict[str, str]:

@@ -70,8 +70,8 @@ class Summary:
             )
         if self.guided or self.unguided:
             parts.append(
-                f'RGB guide: {self.guided} frames guided; {self.unguided} had no RGB image within guide_max_offset '
-                'and were written unguided'
+                f'RGB guide: {self.guided} frames guided; {self.unguided} had no usable RGB image within '
+                'guide_max_offset (none, not 8-bit, or not the target size) and were written unguided'
             )
         if self.dropped:
             parts.append('dropped: ' + ', '.join(f'{k} {v}' for k, v in sorted(self.dropped.items())))
@@ -310,11 +310,12 @@ def _run(
             summary.dropped[type(err).__name__] += 1
             return
         if settings.values['edge_guide'] == 'rgb':
-            guide = _nearest_rgb(rgb_seen, depth_stamp, settings.values['guide_max_offset'])
-            if guide is None or guide[0].dtype.name != 'uint8':
-                summary.unguided += 1
+            near = _nearest_rgb(rgb_seen, depth_stamp, settings.values['guide_max_offset'])
+            usable = near is not None and near[0].dtype.name == 'uint8'
+            if near is None or not usable or near[0].shape[:2] != (target.height, target.width):
+                summary.unguided += 1  # no RGB image in reach, or not 8-bit of the target's size: written unguided
             else:
-                img = guide[0] if guide[0].ndim == 2 else guide[0][..., :3]
+                img = near[0] if near[0].ndim == 2 else near[0][..., :3]
                 result, _changed = apply_guide(
                     result,
                     check_guide(img, target.height, target.width),

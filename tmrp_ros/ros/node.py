@@ -570,7 +570,7 @@ class RegisterNode(Node):
             if arr.ndim != 2:
                 msg = f'channel {name!r} must be single-channel, got encoding {decoded[name][1]}'
                 raise EncodingError(msg)
-        guide = self._guide_for(stamp, settings) if settings.values['edge_guide'] == 'rgb' else None
+        guide = self._guide_for(stamp, settings, reg.target) if settings.values['edge_guide'] == 'rgb' else None
         result = reg.register(depth, channels, guide=guide)
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:
@@ -602,16 +602,21 @@ class RegisterNode(Node):
                 self._wake.wait(left)
         return min(near, key=lambda item: item[0])[1] if near else None
 
-    def _guide_for(self, stamp: int, settings: Settings) -> Any:
-        """The guide image of a frame (edge_guide rgb): uint8 RGB, BGR or mono, or None (published unguided)."""
+    def _guide_for(self, stamp: int, settings: Settings, target: CameraModel) -> Any:
+        """The guide image of a frame (edge_guide rgb): uint8 RGB, BGR or mono of the target's size, or None."""
         rgb_msg = self._rgb_near(stamp, settings.values['guide_max_offset'])
         if rgb_msg is None:
             self._degrade('unguided_no_rgb', 'no RGB image within guide_max_offset of the depth stamp: unguided')
             return None
-        rgb, _encoding = message_to_array(rgb_msg, depth=False, max_pixels=settings.values['max_target_pixels'])
-        if rgb.dtype.name != 'uint8' or rgb.ndim not in (2, 3):
-            msg = f'the RGB guide must be rgb8, bgr8, rgba8, bgra8 or mono8, got {_encoding}'
-            raise EncodingError(msg)
+        try:
+            rgb, encoding = message_to_array(rgb_msg, depth=False, max_pixels=settings.values['max_target_pixels'])
+        except TmrpError as err:
+            self._degrade('unguided_bad_rgb', f'the RGB image is unusable as a guide ({err}): unguided')
+            return None
+        if rgb.dtype.name != 'uint8' or rgb.shape[:2] != (target.height, target.width):
+            why = f'{encoding} {rgb.shape[1]}x{rgb.shape[0]}, the registration is {target.width}x{target.height}'
+            self._degrade('unguided_bad_rgb', f'the RGB guide must be 8-bit of the target size, got {why}: unguided')
+            return None
         return rgb if rgb.ndim == 2 else rgb[..., :3]
 
     def _publish_points(self, header: Any, stamp: int, target: CameraModel, depth: Any, settings: Settings) -> None:

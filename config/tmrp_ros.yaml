@@ -18,7 +18,7 @@
     # the border; lone samples, one-pixel cables); the mesh alone when false.
     edge_completion: true
     # rgb: subscribe rgb/image_rect_color and let its colours decide the pixels within half a source pixel of each
-    # registered depth edge (foreground or background side); none: unguided. (none | rgb)
+    # registered depth edge (foreground or background side), with method zbuffer; none: unguided. (none | rgb)
     edge_guide: 'none'
     # edge_guide rgb: seconds between the depth stamp and the nearest RGB image still used (0: exact only); a frame
     # without one is published unguided and counted (unguided_no_rgb).

@@ -140,3 +140,6 @@ def test_a_bad_guide_is_refused_with_its_reason() -> None:
         reg.register(depth, guide=np.zeros((12, 16, 3), np.uint8))
     with pytest.raises(InputError, match='numpy array'):
         reg.register(depth, guide=[[1]])  # type: ignore[arg-type]
+    splat = Registration(src, dst, RigidTransform.identity(), 'splat')
+    with pytest.raises(InputError, match='method zbuffer'):
+        splat.register(depth, guide=np.zeros((48, 64, 3), np.uint8))

@@ -309,7 +309,7 @@ def _run(
         except TmrpError as err:
             summary.dropped[type(err).__name__] += 1
             return
-        if settings.values['edge_guide'] == 'rgb':
+        if settings.values['edge_guide'] == 'rgb' and settings.values['method'] == 'zbuffer':
             near = _nearest_rgb(rgb_seen, depth_stamp, settings.values['guide_max_offset'])
             usable = near is not None and near[0].dtype.name == 'uint8'
             if near is None or not usable or near[0].shape[:2] != (target.height, target.width):

@@ -251,7 +251,7 @@ class Registration:
             guide: optional (Ht, Wt, 3) uint8 colour image (RGB or BGR) or (Ht, Wt) mono8 in the target raster:
                 near each registered depth edge, every pixel takes the side its colour belongs to, depth and
                 channels together; where the colours do not decide it keeps the unguided result
-                (:mod:`tmrp_ros.core.guide`).
+                (:mod:`tmrp_ros.core.guide`). Method zbuffer only.
 
         Returns:
             The registered depth (target Z, the input's dtype) and channels (their own dtypes).
@@ -260,6 +260,9 @@ class Registration:
             InputError: wrong type, dtype or shape of depth, a channel or the guide.
         """
         depth_arr, chans = self._check_frame(depth, channels)
+        if guide is not None and self.method != 'zbuffer':
+            msg = f'guide works with method zbuffer (its edges), not {self.method}'
+            raise InputError(msg)
         guide_arr = None if guide is None else check_guide(guide, self.target.height, self.target.width)
         self.backend.follow_thread_count()
         result = self.backend.register(depth_arr, chans)

@@ -570,7 +570,8 @@ class RegisterNode(Node):
             if arr.ndim != 2:
                 msg = f'channel {name!r} must be single-channel, got encoding {decoded[name][1]}'
                 raise EncodingError(msg)
-        guide = self._guide_for(stamp, settings, reg.target) if settings.values['edge_guide'] == 'rgb' else None
+        guided = settings.values['edge_guide'] == 'rgb' and reg.method == 'zbuffer'  # the guide moves zbuffer's edges
+        guide = self._guide_for(stamp, settings, reg.target) if guided else None
         result = reg.register(depth, channels, guide=guide)
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:

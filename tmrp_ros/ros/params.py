@@ -83,7 +83,7 @@ PARAMETERS: tuple[Parameter, ...] = (
         'edge_guide',
         'none',
         'rgb: subscribe rgb/image_rect_color and let its colours decide the pixels within half a source pixel of '
-        'each registered depth edge (foreground or background side); none: unguided.',
+        'each registered depth edge (foreground or background side), with method zbuffer; none: unguided.',
         ('none', 'rgb'),
     ),
     Parameter(

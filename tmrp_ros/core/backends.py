@@ -215,6 +215,7 @@ class ZbufferBackend(_BandBackend):
         #: per calibration: room for every source pixel as a boundary sample, two rows of cell flags; the footprint
         #: rows grow to the largest frame's count (at most 1.5x it, the allocation is amortised)
         self._samples = np.empty(hs * ws, np.int64)
+        self._depth_f32 = np.empty((hs, ws), np.float32)
         self._rows = np.empty((3, ws), np.uint8)
         self._quads = np.empty((0, footprints.QUAD_COLS))
 
@@ -231,7 +232,10 @@ class ZbufferBackend(_BandBackend):
         quads = self._quads[:n]
         samples = self._samples[:n]
         intr, model, coeffs, max_r2 = self.lens
-        scale = 0.001 if depth.dtype == np.uint16 else 1.0
+        scale = 1.0
+        if depth.dtype == np.uint16:  # millimetres as float32 (exact): footprint_quads is compiled for float32 only
+            np.copyto(self._depth_f32, depth, casting='unsafe')
+            depth, scale = self._depth_f32, 0.001
         footprints.footprint_quads(
             samples, depth, scale, ratio, self.corner_rays, self.rot, self.trans, intr, model, coeffs, max_r2,
             self.u, self.v, self.z, quads,

@@ -350,7 +350,7 @@ def chunk_rows(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-@njit(cache=True, nogil=True, inline='always')
+@njit(cache=True, nogil=True)
 def _band_footprints(
     samples: np.ndarray,
     quads: np.ndarray,

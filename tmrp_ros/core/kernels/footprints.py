@@ -7,12 +7,14 @@ The mesh (:mod:`.zbuffer`) spans the valid sample *centres*, so it stops half a 
 silhouette, of every invalid region and of the raster's border, and a sample with no drawn cell (a lone sample, a
 one-pixel-wide cable, noise the guard rejects everywhere) draws nothing. Here each valid sample that is not inside the
 drawn mesh on all sides (a *boundary* sample: on the raster's border, or a corner of a cell that does not draw both of
-its triangles) also draws its footprint, the source pixel's square [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5] at the
-sample's depth, projected corner by corner through the extrinsic and the target lens (the corner rays
-:func:`corner_ray_planes` are computed once per calibration). A footprint pixel takes the sample's target Z and
-channel values (its own measurement, not an interpolation) where the mesh left the pixel empty, or where what is
-there lies farther than the sample by more than the discontinuity ratio (a foreground sample's footprint over the
-background it occludes); among footprints the first writer wins unless a later one is nearer by that ratio.
+its triangles) also draws its footprint, the source pixel's square [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5] on the
+sample's own surface extended (1/depth continued with the slope of its same-surface neighbours; fronto-parallel for
+a lone sample), its two right-hand corners projected through the extrinsic and the target lens and the other two
+mirrored through the sample (the rays through the source pixels' corners, :func:`corner_ray_planes`, are computed
+once per calibration). A footprint pixel takes the footprint's Z (the sample's own Z at the sample) and the sample's
+channel values where the mesh left the pixel empty, or where what is there lies farther than the footprint by more
+than the discontinuity ratio (a foreground sample's footprint over the background it occludes); among footprints
+the first writer wins unless a later one is nearer by that ratio.
 Surfaces the mesh drew are therefore never changed; occlusion shadows beyond a footprint stay empty.
 
 Parallel over target row bands (:mod:`._edges`), boundary samples in source raster order within a band: the result

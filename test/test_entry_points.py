@@ -97,6 +97,9 @@ BAD_ARGUMENTS = [
 BAD_MODULE_ARGUMENTS = [
     ('tmrp_ros.bench.fleet:main', ['--bags', 'x'], ('--bags', 'x')),
     ('tmrp_ros.bench.fleet:main', ['--experiment', '3'], ('--experiment', '3')),
+    ('tmrp_ros.bench.edges:main', ['--frames', '0'], ('--frames', '0')),
+    ('tmrp_ros.bench.edges:main', ['--experiments', '7'], ('7',)),
+    ('tmrp_ros.evaluate.__main__:main', ['--size', 'huge'], ('--size', 'huge')),
 ]
 
 

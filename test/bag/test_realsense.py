@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import types
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pytest
 
 from tmrp_ros.bag import BagError, info, main, register_bag
-from tmrp_ros.bag.realsense import camera_info_view, depth_in_units, extrinsic_of
+from tmrp_ros.bag.realsense import camera_info_view, depth_in_units, read_recording
 from tmrp_ros.core import CameraModel, Registration
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.params import validate
@@ -30,25 +30,8 @@ COLOUR = '/device_0/sensor_1/Color_0'
 
 
 def _recording() -> tuple[CameraModel, CameraModel, RigidTransform, list[tuple[int, np.ndarray]]]:
-    from rosbags.highlevel import AnyReader
-
-    infos: dict[str, Any] = {}
-    frames: list[tuple[int, np.ndarray]] = []
-    extrinsic = None
-    with AnyReader([BAG]) as reader:
-        for conn, _, raw in reader.messages():
-            if conn.topic.endswith('info/camera_info'):
-                infos[conn.topic] = camera_info_view(reader.deserialize(raw, conn.msgtype), conn.topic)
-            elif conn.topic == f'{COLOUR}/tf/0':
-                extrinsic = extrinsic_of(reader.deserialize(raw, conn.msgtype))
-            elif conn.topic == f'{DEPTH}/image/data':
-                msg: Any = reader.deserialize(raw, conn.msgtype)
-                stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
-                frames.append((stamp, msgconv.image_to_array(msg).copy()))
-    assert extrinsic is not None
-    source = CameraModel.from_camera_info(infos[f'{DEPTH}/info/camera_info'], 'raw')
-    target = CameraModel.from_camera_info(infos[f'{COLOUR}/info/camera_info'], 'raw')
-    return source, target, extrinsic, frames
+    rec = read_recording(BAG)
+    return rec.source, rec.target, rec.T_target_source, rec.depth
 
 
 @pytest.fixture(scope='module')

@@ -107,12 +107,7 @@ def test_on_a_ray_cast_scene_the_guide_fixes_the_band(name: str) -> None:
     truth = frame.truth
     assert truth is not None
     rgb = scene.rgb(truth.material, truth.depth_m)
-    edge = metrics.edge_samples(frame.depth_m)
-    band = metrics.edge_band(
-        metrics.project_samples(source, target, t, frame.depth_m, edge),
-        (640, 360),
-        metrics.pixels_per_source_pixel(source, target),
-    )
+    band = metrics.band_of(source, target, t, frame.depth_m)
     meas = metrics.measurable(truth, (160, 144))
     reg = Registration(source, target, t)
     plain = reg.register(frame.depth_m).depth

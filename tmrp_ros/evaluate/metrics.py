@@ -29,6 +29,8 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from tmrp_ros.core.guide import target_px_per_source_px
+
 if TYPE_CHECKING:
     from numpy.typing import NDArray
 
@@ -186,6 +188,10 @@ def project_samples(
     return np.where(ok[:, None], uv, np.nan)
 
 
-def pixels_per_source_pixel(source: CameraModel, target: CameraModel) -> float:
-    """The target's pixels per source pixel near the optical axes (the focal lengths' ratio)."""
-    return float(np.sqrt((target.fx * target.fy) / (source.fx * source.fy)))
+def band_of(
+    source: CameraModel, target: CameraModel, T_target_source: RigidTransform, depth_src_m: NDArray[np.floating]
+) -> NDArray[np.bool_]:
+    """(Ht, Wt) bool: the edge band of a source depth frame (metres) registered into target (see edge_band)."""
+    edge = edge_samples(depth_src_m)
+    uv = project_samples(source, target, T_target_source, depth_src_m, edge)
+    return edge_band(uv, (target.width, target.height), target_px_per_source_px(source, target))

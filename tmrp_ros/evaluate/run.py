@@ -57,9 +57,10 @@ class Methods:
         self.source, self.target, self.t = source, target, t
         self.methods = methods
         self.regs: dict[str, Registration] = {}
+        zbuffer = Registration(source, target, t) if {'zbuffer', 'zbuffer+rgb'} & set(methods) else None
         for m in methods:
-            if m in ('zbuffer', 'zbuffer+rgb'):
-                self.regs[m] = Registration(source, target, t)
+            if m in ('zbuffer', 'zbuffer+rgb') and zbuffer is not None:  # one state: the guide is per frame
+                self.regs[m] = zbuffer
             elif m == 'zbuffer-mesh':
                 self.regs[m] = Registration(source, target, t, edge_completion=False)
             elif m in ('tmrp', 'k4a', 'splat'):
@@ -133,12 +134,7 @@ def evaluate_scenes(size: str, scene_names: list[str], methods: tuple[str, ...])
             truth = frame.truth
             assert truth is not None
             rgb = scene.rgb(truth.material, truth.depth_m)
-            edge = metrics.edge_samples(frame.depth_m)
-            band = metrics.edge_band(
-                metrics.project_samples(source, target, t, frame.depth_m, edge),
-                dst_size,
-                metrics.pixels_per_source_pixel(source, target),
-            )
+            band = metrics.band_of(source, target, t, frame.depth_m)
             meas = metrics.measurable(truth, src_size)
             registered = runner.run(frame.depth_mm, rgb)
             quality = {

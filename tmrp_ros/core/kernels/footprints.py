@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core._lens import distort, distort_rational
-from tmrp_ros.core.kernels.vertices import _normalized, _pixel
+from tmrp_ros.core.kernels.vertices import _normalized, _pixel, _rigid
 
 if TYPE_CHECKING:
     from tmrp_ros.core.camera import CameraModel
@@ -111,6 +111,19 @@ def boundary_samples(z: np.ndarray, ratio: float, rows: np.ndarray, samples: np.
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _neighbour(depth: np.ndarray, depth_scale: float, j: int, i: int, w: float, ratio: float) -> tuple[float, bool]:
+    """(1/depth of sample (i, j) or NaN when outside or invalid, whether it is on the surface of inverse depth w)."""
+    hs, ws = depth.shape
+    if j < 0 or j >= hs or i < 0 or i >= ws:
+        return math.nan, False
+    dn = float(depth[j, i]) * depth_scale
+    if not (dn > 0.0 and dn < np.inf):
+        return math.nan, False
+    d = 1.0 / w
+    return 1.0 / dn, abs(dn - d) <= ratio * min(dn, d)
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _inverse_depth_slope(
     depth: np.ndarray, depth_scale: float, j: int, i: int, di: int, dj: int, ratio: float
 ) -> float:
@@ -122,34 +135,16 @@ def _inverse_depth_slope(
     count when the three inverse depths lie on a line (second difference within PLANAR_TOLERANCE of the steps): a
     plane seen at a grazing angle, whose steps exceed the ratio and whose cells the guard therefore drops.
     """
-    hs, ws = depth.shape
     w = 1.0 / (float(depth[j, i]) * depth_scale)
-    d = 1.0 / w
-    wn = (np.nan, np.nan)
-    near = (False, False)
-    for k in range(2):
-        sgn = 2 * k - 1
-        jj = j + sgn * dj
-        ii = i + sgn * di
-        if jj < 0 or jj >= hs or ii < 0 or ii >= ws:
-            continue
-        dn = float(depth[jj, ii]) * depth_scale
-        if not (dn > 0.0 and dn < np.inf):
-            continue
-        if k == 0:
-            wn = (1.0 / dn, wn[1])
-            near = (abs(dn - d) <= ratio * min(dn, d), near[1])
-        else:
-            wn = (wn[0], 1.0 / dn)
-            near = (near[0], abs(dn - d) <= ratio * min(dn, d))
-    lo, hi = wn
+    lo, near_lo = _neighbour(depth, depth_scale, j - dj, i - di, w, ratio)
+    hi, near_hi = _neighbour(depth, depth_scale, j + dj, i + di, w, ratio)
     if not math.isnan(lo) and not math.isnan(hi):
         step = max(abs(hi - w), abs(w - lo))
-        if (near[0] and near[1]) or abs(hi - 2.0 * w + lo) <= PLANAR_TOLERANCE * step:
+        if (near_lo and near_hi) or abs(hi - 2.0 * w + lo) <= PLANAR_TOLERANCE * step:
             return 0.5 * (hi - lo)
-    if near[1]:
+    if near_hi:
         return hi - w
-    if near[0]:
+    if near_lo:
         return w - lo
     return 0.0
 
@@ -314,8 +309,7 @@ def footprint_quads(
     """
     ws = depth.shape[1]
     it = (intr[0], intr[1], intr[2], intr[3], intr[4])
-    rt = (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2], rot[2, 0], rot[2, 1], rot[2, 2],
-          trans[0], trans[1], trans[2])  # fmt: skip
+    rt = _rigid(rot, trans)
     kt = (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7])
     for m in prange(samples.shape[0]):
         j = samples[m] // ws

@@ -42,6 +42,13 @@ def _normalized(
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _rigid(rot: np.ndarray, trans: np.ndarray) -> tuple[float, ...]:
+    """T_target_source as the tuple _normalized takes: (r00, r01, r02, r10, r11, r12, r20, r21, r22, t0, t1, t2)."""
+    return (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2], rot[2, 0], rot[2, 1], rot[2, 2],
+            trans[0], trans[1], trans[2])  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _pixel(xd: float, yd: float, intr: tuple[float, ...], ok: bool) -> tuple[float, float]:
     """
     Distorted normalized (xd, yd) -> target pixel (u, v), NaN when not ok; intr = (fx, fy, cx, cy, skew).
@@ -90,8 +97,7 @@ def compute_vertices(
     """
     hs, ws = depth.shape
     it = (intr[0], intr[1], intr[2], intr[3], intr[4])
-    rt = (rot[0, 0], rot[0, 1], rot[0, 2], rot[1, 0], rot[1, 1], rot[1, 2], rot[2, 0], rot[2, 1], rot[2, 2],
-          trans[0], trans[1], trans[2])  # fmt: skip
+    rt = _rigid(rot, trans)
     kt = (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7])
     if model == MODEL_NONE:
         kt = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

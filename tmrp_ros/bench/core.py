@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from tmrp_ros.process.cli import ArgumentParser, comma_list
+from tmrp_ros.process.memory import keep_large_allocations
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
@@ -290,13 +291,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.child:
         _set_up_threading(args.threading)
+        keep_large_allocations()  # as every executable: image-sized buffers stay in the heap (process.memory)
         print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load)))
         return 0
     from tmrp_ros.process.threads import configure_threading
 
     print(
         f'tmrp_ros core bench: {os.cpu_count()} CPUs, medians over {args.frames} frames, each method in its own '
-        f'process (peak RSS is that process), threading {args.threading}'
+        f'process (peak RSS is that process), threading {args.threading}, image-sized buffers kept in the heap'
         + ('' if args.load else ', cv2.registerDepth timed in the same process')
     )
     if not args.load:

@@ -826,14 +826,15 @@ def _draw_block(
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
-            lo1 = rows[r * BLOCK + c]
-            hi1 = rows[(FAST_ROWS + r) * BLOCK + c]
-            lo2 = rows[(2 * FAST_ROWS + r) * BLOCK + c]
-            hi2 = rows[(3 * FAST_ROWS + r) * BLOCK + c]
-            g1 = rows[(4 * FAST_ROWS + r) * BLOCK + c]
-            e1 = rows[(5 * FAST_ROWS + r) * BLOCK + c]
-            g2 = rows[(6 * FAST_ROWS + r) * BLOCK + c]
-            e2 = rows[(7 * FAST_ROWS + r) * BLOCK + c]
+            at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
+            lo1 = rows[at + np.uint64(0 * FAST_ROWS * BLOCK)]
+            hi1 = rows[at + np.uint64(1 * FAST_ROWS * BLOCK)]
+            lo2 = rows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
+            hi2 = rows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
+            g1 = rows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
+            e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
+            g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
+            e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
             for k in range(CELL_LANES):
                 fk = np.float32(k)
                 p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero

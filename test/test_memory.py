@@ -54,7 +54,8 @@ def test_only_entry_points_change_process_settings() -> None:
     assert sorted(callers) == [
         ('bag.py', 'main'),
         ('cli.py', 'main'),
+        ('core.py', 'main'),
         ('fleet.py', '_register_task'),
         ('fleet.py', 'main'),
         ('node.py', 'main'),
-    ]  # bench/bag, bag/cli, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node
+    ]  # bench/bag, bag/cli, bench/core, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node

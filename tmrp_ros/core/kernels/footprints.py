@@ -346,6 +346,45 @@ def chunk_rows(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+@njit(cache=True, nogil=True, error_model='numpy')
+def _footprint_row(
+    y: int,
+    x0: int,
+    x1: int,
+    flat: bool,
+    zs: float,
+    izs: float,
+    izr: float,
+    gx: float,
+    grow: float,
+    out_mm: np.ndarray,
+    out_m: np.ndarray,
+) -> None:
+    """
+    One row x0..x1 of a footprint without channels: _band_footprints' tests as selects (the same values).
+
+    A pixel takes the footprint's Z where its 1/Z izp is positive, the pixel is empty or holds a Z with
+    Z * izp > grow, and (uint16) the rounded millimetres are in 1..65535; otherwise it keeps its value.
+    """
+    uy = np.uint64(y)
+    if out_mm.shape[0] > 0:
+        for x in range(x0, x1 + 1):
+            ux = np.uint64(x)
+            izp = izs if flat else izr + gx * float(x)
+            e = out_mm[uy, ux]
+            zp = zs if flat else 1.0 / izp
+            r = np.floor(zp * 1000.0 + 0.5)
+            write = (izp > 0.0) & ((e == 0) | (float(e) * 0.001 * izp > grow)) & (r >= 1.0) & (r < 65536.0)
+            out_mm[uy, ux] = np.uint16(np.int32(r if write else 0.0)) if write else e
+    else:
+        for x in range(x0, x1 + 1):
+            ux = np.uint64(x)
+            izp = izs if flat else izr + gx * float(x)
+            e32 = out_m[uy, ux]
+            write = (izp > 0.0) & (math.isnan(e32) | (float(e32) * izp > grow))
+            out_m[uy, ux] = np.float32(zs if flat else 1.0 / izp) if write else e32
+
+
 @njit(cache=True, nogil=True)
 def _band_footprints(
     samples: np.ndarray,
@@ -402,6 +441,9 @@ def _band_footprints(
                 lo, hi = _span(cx, cy, quads[s, 19], quads[s, 20], fy, lo, hi)
                 lo, hi = _span(dx, dy, quads[s, 21], quads[s, 22], fy, lo, hi)
                 izr = izs + gy * (fy - vs) - gx * us
+                if n_ch == 0:  # depth only: the same tests as below as selects, so that the row vectorizes
+                    _footprint_row(y, int(lo), int(hi), flat, zs, izs, izr, gx, grow, out_mm, out_m)
+                    continue
                 for x in range(int(lo), int(hi) + 1):
                     # in 1/Z: what is there loses when Z_there > Z * grow, i.e. Z_there * izp > grow
                     izp = izs if flat else izr + gx * float(x)

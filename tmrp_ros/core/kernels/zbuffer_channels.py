@@ -29,7 +29,7 @@ from tmrp_ros.core.kernels._edges import (
     _store_edge,
 )
 from tmrp_ros.core.kernels.footprints import _band_footprints
-from tmrp_ros.core.kernels.zbuffer import (
+from tmrp_ros.core.kernels.zbuffer_cell import (
     _SLOT,
     CELL_LANES,
     CELL_ROWS,

@@ -1,0 +1,378 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The z-buffer's block pass, depth only: the cells of a block of BLOCK source cells set up together, one per lane.
+
+_draw_block computes, in passes vectorized over the block's cells, what _cell_general computes cell by cell (the
+triangles' tests and set-up, then every row's bounds and split 1/Z planes), then draws each cell's rows as the cell
+pass does: the same pixels and values (tested). Written for LLVM's loop vectorizer, which takes innermost loops
+without calls or early exits whose memory accesses it can order: so the lane loops read and write one scratch array at
+constant offsets or a second array at unsigned ones, call no numba builtin that stays a call (min and max of floats,
+int()), and pass no arrays to inlined helpers (their reference counting is a call). Conventions: :mod:`._edges`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tmrp_ros.core.kernels._edges import BLOCK, _edge_bound, _pads
+from tmrp_ros.core.kernels.zbuffer_cell import (
+    CELL_LANES,
+    STEEP_RATIO,
+    _cell_general,
+    _row_start,
+    _z_setup,
+)
+
+#: The block pass (_draw_block) sets up the cells of a block of BLOCK source cells together, one cell per vector lane,
+#: for cells of at most FAST_ROWS target rows (the paper's sizes: 5-7); taller cells take _cell_general.
+FAST_ROWS = 8
+
+
+#: The block pass's scratch is one float64 array of rows of BLOCK lanes (row k at [k * BLOCK : (k + 1) * BLOCK]): one
+#: array read and written at constant offsets, so that LLVM vectorizes its loops (with several arrays it must prove
+#: they do not overlap, and gives up). Rows: the cells' corners 0..3 as (u, v, z) at _CORNERS + 3 * corner; then each
+#: triangle's _TP rows at _TRI_A or _TRI_B: x0, x1, ya, yb (its clipped bounding box; ya > yb when it draws nothing),
+#: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (as _store_edge), the 1/Z plane
+#: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 2 _cell_general), first and last row, window
+#: start at _CELL; then per row r < FAST_ROWS the row's lo, hi of a, lo, hi of b, split row planes g, e of a and b at
+#: _ROWS + FAST_ROWS * quantity + r.
+_CORNERS = 0
+_TP = 22
+_TRI_A = 12
+_TRI_B = _TRI_A + _TP
+_CELL = _TRI_B + _TP
+_ROWS = _CELL + 4
+BLOCK_SCRATCH_ROWS = _ROWS
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmin(a: float, b: float) -> float:
+    """min(a, b) as Python's (a unless b < a), as a select: numba's min stays a call that blocks vectorization."""
+    return b if b < a else a
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmax(a: float, b: float) -> float:
+    """max(a, b) as Python's (a unless b > a), as a select."""
+    return b if b > a else a
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_bound(
+    ox: float, oy: float, m: float, lpad: float, rpad: float, fy: float, lo: float, hi: float
+) -> tuple[float, float]:
+    """_bound with selects (the same values)."""
+    xc = ox + m * (fy - oy)
+    return _fmax(lo, xc + lpad), _fmin(hi, xc + rpad)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_edge(s: float, ox: float, oy: float, dx: float, dy: float) -> tuple[float, float, float, float, float]:
+    """One edge as _store_edge stores it: (origin x, origin y, dx/dy, left pad, right pad), a horizontal one zero."""
+    kind = _edge_bound(s, dy)
+    bounds = kind != 0
+    lpad, rpad = _pads(kind)
+    return ox if bounds else 0.0, oy if bounds else 0.0, dx / dy if bounds else 0.0, lpad, rpad
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _pick(drop: int, a: float, b: float, c: float, d: float) -> tuple[float, float, float]:
+    """The three of four corner values a triangle "cell minus corner drop" keeps, in index order."""
+    return b if drop == 0 else a, b if drop >= 2 else c, c if drop == 3 else d
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_triangle(
+    drop: int,
+    use: bool,
+    q0x: float, q0y: float, q0z: float,
+    q1x: float, q1y: float, q1z: float,
+    q2x: float, q2y: float, q2z: float,
+    q3x: float, q3y: float, q3z: float,
+    ratio: float,
+    fx_last: float,
+    fy0: float,
+    fy1: float,
+) -> tuple[
+    bool, bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+    float, float, float, float, float, float, float, float,
+]:  # fmt: skip
+    """
+    A block lane's triangle "cell minus corner drop": the tests and set-up of _cell_general's, branch-free.
+
+    Returns (drawn, steep, x0, x1, ya, yb, three edges as _lane_edge, g00, gy, gx). drawn: it is used, passes the
+    guard, is not steep, reaches into the band (rows fy0..fy1, columns 0..fx_last) and is not degenerate; steep: it is
+    used, passes the guard and is steep (the cell then takes _cell_general). x0 .. yb is _bbox's box (floats).
+    """
+    ax, bx, cx = _pick(drop, q0x, q1x, q2x, q3x)
+    ay, by, cy = _pick(drop, q0y, q1y, q2y, q3y)
+    az, bz, cz = _pick(drop, q0z, q1z, q2z, q3z)
+    zmin = _fmin(_fmin(az, bz), cz)
+    zmax = _fmax(_fmax(az, bz), cz)
+    use = use and not (zmax - zmin > ratio * zmin)
+    steep = zmax - zmin > STEEP_RATIO * zmin
+    x0 = _fmax(np.ceil(_fmin(_fmin(ax, bx), cx)), 0.0)  # _bbox, in floats
+    x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)), fx_last)
+    ya = _fmax(np.ceil(_fmin(_fmin(ay, by), cy)), fy0)
+    yb = _fmin(np.floor(_fmax(_fmax(ay, by), cy)), fy1)
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, _iza, _izb, _izc,
+     _e0c, _e1c, _e2c, _e0y, _e1y, _e2y, _e0x, _e1x, _e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
+    drawn = use and not steep and x0 <= x1 and ya <= yb and ok
+    e00, e01, e02, e03, e04 = _lane_edge(s0, o0x, o0y, d0x, d0y)
+    e10, e11, e12, e13, e14 = _lane_edge(s1, o1x, o1y, d1x, d1y)
+    e20, e21, e22, e23, e24 = _lane_edge(s2, o2x, o2y, d2x, d2y)
+    return (
+        drawn, use and steep, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23,
+        e24, g00, gy, gx,
+    )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _lane_rows(
+    fy: float,
+    fxw: float,
+    x0: float, x1: float, ya: float, yb: float,
+    e00: float, e01: float, e02: float, e03: float, e04: float,
+    e10: float, e11: float, e12: float, e13: float, e14: float,
+    e20: float, e21: float, e22: float, e23: float, e24: float,
+    g00: float, gy: float, gx: float,
+) -> tuple[float, float, np.float32, np.float32]:  # fmt: skip
+    """Row fy of a block lane's triangle: (lo, hi) relative to the window start fxw (as _cell_rows), split plane."""
+    hi = x1 if (fy >= ya) & (fy <= yb) else -np.inf
+    lo, hi = _lane_bound(e00, e01, e02, e03, e04, fy, x0, hi)
+    lo, hi = _lane_bound(e10, e11, e12, e13, e14, fy, lo, hi)
+    lo, hi = _lane_bound(e20, e21, e22, e23, e24, fy, lo, hi)
+    g, e = _row_start(g00, gy, gx, fy, x0)
+    return np.ceil(lo - fxw), np.floor(hi - fxw), g, e
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
+    """
+    Rows 0..n_rows-1 of every block lane's cell (see _draw_block): both triangles' bounds and split row planes.
+
+    Into rows (8 * FAST_ROWS * BLOCK,) float32 at (FAST_ROWS * quantity + r) * BLOCK + lane: lo, hi of a, lo, hi of
+    b, the split row planes g, e of a and b (the bounds are integers or -inf, exact in float32). A function of its own,
+    writing an array it does not read at unsigned offsets, so that LLVM vectorizes its lane loop (writing rows of bs
+    at a runtime offset it did not).
+    """
+    for r in range(n_rows):
+        for c in range(n):  # the two triangles written out: a loop over them kept LLVM from vectorizing this one
+            at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index select, so the stores stay affine
+            fy = bs[(_CELL + 1) * BLOCK + c] + float(r)
+            fxw = bs[(_CELL + 3) * BLOCK + c]
+            lo, hi, g, ge = _lane_rows(
+                fy, fxw,
+                bs[(_TRI_A + 0) * BLOCK + c], bs[(_TRI_A + 1) * BLOCK + c], bs[(_TRI_A + 2) * BLOCK + c],
+                bs[(_TRI_A + 3) * BLOCK + c], bs[(_TRI_A + 4) * BLOCK + c], bs[(_TRI_A + 5) * BLOCK + c],
+                bs[(_TRI_A + 6) * BLOCK + c], bs[(_TRI_A + 7) * BLOCK + c], bs[(_TRI_A + 8) * BLOCK + c],
+                bs[(_TRI_A + 9) * BLOCK + c], bs[(_TRI_A + 10) * BLOCK + c], bs[(_TRI_A + 11) * BLOCK + c],
+                bs[(_TRI_A + 12) * BLOCK + c], bs[(_TRI_A + 13) * BLOCK + c], bs[(_TRI_A + 14) * BLOCK + c],
+                bs[(_TRI_A + 15) * BLOCK + c], bs[(_TRI_A + 16) * BLOCK + c], bs[(_TRI_A + 17) * BLOCK + c],
+                bs[(_TRI_A + 18) * BLOCK + c], bs[(_TRI_A + 19) * BLOCK + c], bs[(_TRI_A + 20) * BLOCK + c],
+                bs[(_TRI_A + 21) * BLOCK + c],
+            )  # fmt: skip
+            rows[at + np.uint64(0 * FAST_ROWS * BLOCK)] = np.float32(lo)
+            rows[at + np.uint64(1 * FAST_ROWS * BLOCK)] = np.float32(hi)
+            rows[at + np.uint64(4 * FAST_ROWS * BLOCK)] = g
+            rows[at + np.uint64(5 * FAST_ROWS * BLOCK)] = ge
+            lo, hi, g, ge = _lane_rows(
+                fy, fxw,
+                bs[(_TRI_B + 0) * BLOCK + c], bs[(_TRI_B + 1) * BLOCK + c], bs[(_TRI_B + 2) * BLOCK + c],
+                bs[(_TRI_B + 3) * BLOCK + c], bs[(_TRI_B + 4) * BLOCK + c], bs[(_TRI_B + 5) * BLOCK + c],
+                bs[(_TRI_B + 6) * BLOCK + c], bs[(_TRI_B + 7) * BLOCK + c], bs[(_TRI_B + 8) * BLOCK + c],
+                bs[(_TRI_B + 9) * BLOCK + c], bs[(_TRI_B + 10) * BLOCK + c], bs[(_TRI_B + 11) * BLOCK + c],
+                bs[(_TRI_B + 12) * BLOCK + c], bs[(_TRI_B + 13) * BLOCK + c], bs[(_TRI_B + 14) * BLOCK + c],
+                bs[(_TRI_B + 15) * BLOCK + c], bs[(_TRI_B + 16) * BLOCK + c], bs[(_TRI_B + 17) * BLOCK + c],
+                bs[(_TRI_B + 18) * BLOCK + c], bs[(_TRI_B + 19) * BLOCK + c], bs[(_TRI_B + 20) * BLOCK + c],
+                bs[(_TRI_B + 21) * BLOCK + c],
+            )  # fmt: skip
+            rows[at + np.uint64(2 * FAST_ROWS * BLOCK)] = np.float32(lo)
+            rows[at + np.uint64(3 * FAST_ROWS * BLOCK)] = np.float32(hi)
+            rows[at + np.uint64(6 * FAST_ROWS * BLOCK)] = g
+            rows[at + np.uint64(7 * FAST_ROWS * BLOCK)] = ge
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_block(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    bs: np.ndarray,
+    rows: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    coef: np.ndarray,
+    t: np.ndarray,
+    ti: np.ndarray,
+    rb: np.ndarray,
+    izbuf: np.ndarray,
+    chan_out: np.ndarray,
+) -> None:
+    """
+    Depth only: draw the n cells (i0 + c, j), c < n <= BLOCK, of a source row into the band y0..y1, set up together.
+
+    Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
+    branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
+    CELL_LANES-wide passes as _draw_cell_z. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
+    _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
+    triangle, a cell taller than FAST_ROWS or wider than CELL_LANES.
+    """
+    width = izbuf.shape[1]
+    for k in range(4):  # the corners, into the scratch
+        uj = np.uint64(j + (k >> 1))
+        di = k & 1
+        o = _CORNERS + 3 * k
+        for c in range(n):
+            ui = np.uint64(i0 + c + di)
+            bs[o * BLOCK + c] = u[uj, ui]
+            bs[(o + 1) * BLOCK + c] = v[uj, ui]
+            bs[(o + 2) * BLOCK + c] = z[uj, ui]
+    fy0 = float(y0)
+    fy1 = float(y1)
+    fx_last = float(width - 1)
+    fx_window = float(width - CELL_LANES)
+    n_rows = 0
+    for c in range(n):
+        q0x = bs[_CORNERS * BLOCK + c]
+        q0y = bs[(_CORNERS + 1) * BLOCK + c]
+        q0z = bs[(_CORNERS + 2) * BLOCK + c]
+        q1x = bs[(_CORNERS + 3) * BLOCK + c]
+        q1y = bs[(_CORNERS + 4) * BLOCK + c]
+        q1z = bs[(_CORNERS + 5) * BLOCK + c]
+        q2x = bs[(_CORNERS + 6) * BLOCK + c]
+        q2y = bs[(_CORNERS + 7) * BLOCK + c]
+        q2z = bs[(_CORNERS + 8) * BLOCK + c]
+        q3x = bs[(_CORNERS + 9) * BLOCK + c]
+        q3y = bs[(_CORNERS + 10) * BLOCK + c]
+        q3z = bs[(_CORNERS + 11) * BLOCK + c]
+        k0 = not math.isnan(q0x)
+        k1 = not math.isnan(q1x)
+        k2 = not math.isnan(q2x)
+        k3 = not math.isnan(q3x)
+        n_valid = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
+        missing = 0 if not k0 else (1 if not k1 else (2 if not k2 else 3))
+        vmin = _fmin(
+            _fmin(q0y if k0 else np.inf, q1y if k1 else np.inf), _fmin(q2y if k2 else np.inf, q3y if k3 else np.inf)
+        )
+        vmax = _fmax(
+            _fmax(q0y if k0 else -np.inf, q1y if k1 else -np.inf), _fmax(q2y if k2 else -np.inf, q3y if k3 else -np.inf)
+        )
+        live = (n_valid >= 3) & (vmax >= fy0) & (vmin <= fy1)
+        diag = abs(q0z - q3z) <= abs(q1z - q2z)
+        ta = _lane_triangle(
+            missing if n_valid == 3 else (2 if diag else 3), live,
+            q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
+        )  # fmt: skip
+        tb = _lane_triangle(
+            1 if diag else 0, live & (n_valid == 4),
+            q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
+        )  # fmt: skip
+        wa, wb = ta[0], tb[0]
+        bs[(_TRI_A + 0) * BLOCK + c] = ta[2]
+        bs[(_TRI_A + 1) * BLOCK + c] = ta[3]
+        bs[(_TRI_A + 2) * BLOCK + c] = ta[4]
+        bs[(_TRI_A + 3) * BLOCK + c] = ta[5]
+        bs[(_TRI_A + 4) * BLOCK + c] = ta[6]
+        bs[(_TRI_A + 5) * BLOCK + c] = ta[7]
+        bs[(_TRI_A + 6) * BLOCK + c] = ta[8]
+        bs[(_TRI_A + 7) * BLOCK + c] = ta[9]
+        bs[(_TRI_A + 8) * BLOCK + c] = ta[10]
+        bs[(_TRI_A + 9) * BLOCK + c] = ta[11]
+        bs[(_TRI_A + 10) * BLOCK + c] = ta[12]
+        bs[(_TRI_A + 11) * BLOCK + c] = ta[13]
+        bs[(_TRI_A + 12) * BLOCK + c] = ta[14]
+        bs[(_TRI_A + 13) * BLOCK + c] = ta[15]
+        bs[(_TRI_A + 14) * BLOCK + c] = ta[16]
+        bs[(_TRI_A + 15) * BLOCK + c] = ta[17]
+        bs[(_TRI_A + 16) * BLOCK + c] = ta[18]
+        bs[(_TRI_A + 17) * BLOCK + c] = ta[19]
+        bs[(_TRI_A + 18) * BLOCK + c] = ta[20]
+        bs[(_TRI_A + 19) * BLOCK + c] = ta[21]
+        bs[(_TRI_A + 20) * BLOCK + c] = ta[22]
+        bs[(_TRI_A + 21) * BLOCK + c] = ta[23]
+        bs[(_TRI_B + 0) * BLOCK + c] = tb[2]
+        bs[(_TRI_B + 1) * BLOCK + c] = tb[3]
+        bs[(_TRI_B + 2) * BLOCK + c] = tb[4]
+        bs[(_TRI_B + 3) * BLOCK + c] = tb[5]
+        bs[(_TRI_B + 4) * BLOCK + c] = tb[6]
+        bs[(_TRI_B + 5) * BLOCK + c] = tb[7]
+        bs[(_TRI_B + 6) * BLOCK + c] = tb[8]
+        bs[(_TRI_B + 7) * BLOCK + c] = tb[9]
+        bs[(_TRI_B + 8) * BLOCK + c] = tb[10]
+        bs[(_TRI_B + 9) * BLOCK + c] = tb[11]
+        bs[(_TRI_B + 10) * BLOCK + c] = tb[12]
+        bs[(_TRI_B + 11) * BLOCK + c] = tb[13]
+        bs[(_TRI_B + 12) * BLOCK + c] = tb[14]
+        bs[(_TRI_B + 13) * BLOCK + c] = tb[15]
+        bs[(_TRI_B + 14) * BLOCK + c] = tb[16]
+        bs[(_TRI_B + 15) * BLOCK + c] = tb[17]
+        bs[(_TRI_B + 16) * BLOCK + c] = tb[18]
+        bs[(_TRI_B + 17) * BLOCK + c] = tb[19]
+        bs[(_TRI_B + 18) * BLOCK + c] = tb[20]
+        bs[(_TRI_B + 19) * BLOCK + c] = tb[21]
+        bs[(_TRI_B + 20) * BLOCK + c] = tb[22]
+        bs[(_TRI_B + 21) * BLOCK + c] = tb[23]
+        bs[(_TRI_A + 2) * BLOCK + c] = ta[4] if wa else 1.0  # a triangle that draws nothing has no rows
+        bs[(_TRI_A + 3) * BLOCK + c] = ta[5] if wa else 0.0
+        bs[(_TRI_B + 2) * BLOCK + c] = tb[4] if wb else 1.0
+        bs[(_TRI_B + 3) * BLOCK + c] = tb[5] if wb else 0.0
+        cx0 = _fmin(ta[2] if wa else np.inf, tb[2] if wb else np.inf)
+        cx1 = _fmax(ta[3] if wa else -np.inf, tb[3] if wb else -np.inf)
+        cya = _fmin(ta[4] if wa else np.inf, tb[4] if wb else np.inf)
+        cyb = _fmax(ta[5] if wa else -np.inf, tb[5] if wb else -np.inf)
+        any_drawn = wa | wb
+        any_steep = ta[1] | tb[1]
+        fits = any_drawn & (not any_steep) & (cx1 - cx0 < CELL_LANES) & (cyb - cya < FAST_ROWS)
+        bs[_CELL * BLOCK + c] = 1.0 if fits else (2.0 if (any_drawn | any_steep) else 0.0)
+        bs[(_CELL + 1) * BLOCK + c] = cya if fits else 0.0
+        bs[(_CELL + 2) * BLOCK + c] = cyb if fits else 0.0
+        bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_window) if fits else 0.0
+        cell_rows = np.int64(cyb - cya) + 1 if fits else 0
+        n_rows = cell_rows if cell_rows > n_rows else n_rows
+    _block_rows(bs, n_rows, n, rows)
+    zero = np.float32(0.0)
+    for c in range(n):
+        kind = bs[_CELL * BLOCK + c]
+        if kind == 0.0:
+            continue
+        if kind == 2.0:
+            _cell_general(
+                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out
+            )
+            continue
+        fxw = bs[(_CELL + 3) * BLOCK + c]
+        xw = np.int64(fxw)
+        gx1 = np.float32(bs[(_TRI_A + 21) * BLOCK + c])
+        gx2 = np.float32(bs[(_TRI_B + 21) * BLOCK + c])
+        d1 = np.float32(fxw - bs[_TRI_A * BLOCK + c])
+        d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
+        ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
+        yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
+        for r in range(yb - ya + 1):
+            uy = np.uint64(ya - y0 + r)
+            at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
+            lo1 = rows[at + np.uint64(0 * FAST_ROWS * BLOCK)]
+            hi1 = rows[at + np.uint64(1 * FAST_ROWS * BLOCK)]
+            lo2 = rows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
+            hi2 = rows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
+            g1 = rows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
+            e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
+            g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
+            e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
+            for k in range(CELL_LANES):
+                fk = np.float32(k)
+                p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
+                p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                ux = np.uint64(xw + k)
+                izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))

@@ -51,6 +51,7 @@ def test_only_entry_points_change_process_settings() -> None:
             for node in ast.walk(stmt):
                 if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'keep_large_allocations':
                     assert isinstance(stmt, ast.FunctionDef), f'{path.name} calls it at import'
+    # bench/bag, bag/cli, bench/core, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node
     assert sorted(callers) == [
         ('bag.py', 'main'),
         ('cli.py', 'main'),
@@ -58,4 +59,4 @@ def test_only_entry_points_change_process_settings() -> None:
         ('fleet.py', '_register_task'),
         ('fleet.py', 'main'),
         ('node.py', 'main'),
-    ]  # bench/bag, bag/cli, bench/core, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node
+    ]

@@ -48,6 +48,10 @@ _CELL = _TRI_B + _TP
 _ROWS = _CELL + 4
 BLOCK_SCRATCH_ROWS = _ROWS
 
+#: The channel kernel's extra rows per triangle (at 0 and _EXT): the corner it drops, then _z_setup's iza, izb, izc,
+#: e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x (what _channel_row needs).
+_EXT = 13
+
 
 @njit(cache=True, nogil=True, inline='always')
 def _fmin(a: float, b: float) -> float:
@@ -98,14 +102,18 @@ def _lane_triangle(
     fy0: float,
     fy1: float,
 ) -> tuple[
-    bool, bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
-    float, float, float, float, float, float, float, float,
+    tuple[
+        bool, bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
+        float, float, float, float, float, float, float, float,
+    ],
+    tuple[float, float, float, float, float, float, float, float, float, float, float, float],
 ]:  # fmt: skip
     """
     A block lane's triangle "cell minus corner drop": the tests and set-up of _cell_general's, branch-free.
 
-    Returns (drawn, steep, x0, x1, ya, yb, three edges as _lane_edge, g00, gy, gx). drawn: it is used, passes the
-    guard, is not steep, reaches into the band (rows fy0..fy1, columns 0..fx_last) and is not degenerate; steep: it is
+    Returns (drawn, steep, x0, x1, ya, yb, three edges as _lane_edge, g00, gy, gx) and (_z_setup's vertex weights
+    iza, izb, izc and edge functions e0c .. e2x, for the channel rows). drawn: it is used, passes the guard, is not
+    steep, reaches into the band (rows fy0..fy1, columns 0..fx_last) and is not degenerate; steep: it is
     used, passes the guard and is steep (the cell then takes _cell_general). x0 .. yb is _bbox's box (floats).
     """
     ax, bx, cx = _pick(drop, q0x, q1x, q2x, q3x)
@@ -119,8 +127,8 @@ def _lane_triangle(
     x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)), fx_last)
     ya = _fmax(np.ceil(_fmin(_fmin(ay, by), cy)), fy0)
     yb = _fmin(np.floor(_fmax(_fmax(ay, by), cy)), fy1)
-    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, _iza, _izb, _izc,
-     _e0c, _e1c, _e2c, _e0y, _e1y, _e2y, _e0x, _e1x, _e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
+    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, iza, izb, izc,
+     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
     drawn = use and not steep and x0 <= x1 and ya <= yb and ok
     e00, e01, e02, e03, e04 = _lane_edge(s0, o0x, o0y, d0x, d0y)
     e10, e11, e12, e13, e14 = _lane_edge(s1, o1x, o1y, d1x, d1y)
@@ -128,7 +136,7 @@ def _lane_triangle(
     return (
         drawn, use and steep, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23,
         e24, g00, gy, gx,
-    )  # fmt: skip
+    ), (iza, izb, izc, e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x)  # fmt: skip
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -198,7 +206,7 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _draw_block(
+def _block_setup(
     u: np.ndarray,
     v: np.ndarray,
     z: np.ndarray,
@@ -208,27 +216,16 @@ def _draw_block(
     y0: int,
     y1: int,
     discontinuity_ratio: float,
+    width: int,
     bs: np.ndarray,
-    rows: np.ndarray,
-    vals: np.ndarray,
-    nearest: np.ndarray,
-    coef: np.ndarray,
-    t: np.ndarray,
-    ti: np.ndarray,
-    rb: np.ndarray,
-    izbuf: np.ndarray,
-    chan_out: np.ndarray,
-) -> None:
+    ext: np.ndarray,
+) -> int:
     """
-    Depth only: draw the n cells (i0 + c, j), c < n <= BLOCK, of a source row into the band y0..y1, set up together.
+    The block pass's first passes (see _draw_block): the cells' corners and triangles into the scratch bs.
 
-    Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
-    branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
-    CELL_LANES-wide passes as _draw_cell_z. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
-    _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
-    triangle, a cell taller than FAST_ROWS or wider than CELL_LANES.
+    With ext (2 * _EXT * BLOCK,) float64 (not empty) also each triangle's drop and channel-row values (_EXT).
+    Returns the most rows a cell of the block the pass takes spans.
     """
-    width = izbuf.shape[1]
     for k in range(4):  # the corners, into the scratch
         uj = np.uint64(j + (k >> 1))
         di = k & 1
@@ -270,19 +267,19 @@ def _draw_block(
         )
         live = (n_valid >= 3) & (vmax >= fy0) & (vmin <= fy1)
         diag = abs(q0z - q3z) <= abs(q1z - q2z)
-        ta = _lane_triangle(
-            missing if n_valid == 3 else (2 if diag else 3), live,
+        drop_a = missing if n_valid == 3 else (2 if diag else 3)
+        drop_b = 1 if diag else 0
+        ta, xa = _lane_triangle(
+            drop_a, live,
             q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
         )  # fmt: skip
-        tb = _lane_triangle(
-            1 if diag else 0, live & (n_valid == 4),
+        tb, xb = _lane_triangle(
+            drop_b, live & (n_valid == 4),
             q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
         )  # fmt: skip
         wa, wb = ta[0], tb[0]
         bs[(_TRI_A + 0) * BLOCK + c] = ta[2]
         bs[(_TRI_A + 1) * BLOCK + c] = ta[3]
-        bs[(_TRI_A + 2) * BLOCK + c] = ta[4]
-        bs[(_TRI_A + 3) * BLOCK + c] = ta[5]
         bs[(_TRI_A + 4) * BLOCK + c] = ta[6]
         bs[(_TRI_A + 5) * BLOCK + c] = ta[7]
         bs[(_TRI_A + 6) * BLOCK + c] = ta[8]
@@ -303,8 +300,6 @@ def _draw_block(
         bs[(_TRI_A + 21) * BLOCK + c] = ta[23]
         bs[(_TRI_B + 0) * BLOCK + c] = tb[2]
         bs[(_TRI_B + 1) * BLOCK + c] = tb[3]
-        bs[(_TRI_B + 2) * BLOCK + c] = tb[4]
-        bs[(_TRI_B + 3) * BLOCK + c] = tb[5]
         bs[(_TRI_B + 4) * BLOCK + c] = tb[6]
         bs[(_TRI_B + 5) * BLOCK + c] = tb[7]
         bs[(_TRI_B + 6) * BLOCK + c] = tb[8]
@@ -327,6 +322,33 @@ def _draw_block(
         bs[(_TRI_A + 3) * BLOCK + c] = ta[5] if wa else 0.0
         bs[(_TRI_B + 2) * BLOCK + c] = tb[4] if wb else 1.0
         bs[(_TRI_B + 3) * BLOCK + c] = tb[5] if wb else 0.0
+        if ext.shape[0] > 0:  # the channel kernel's extra rows (see _EXT)
+            ext[c] = float(drop_a)
+            ext[_EXT * BLOCK + c] = float(drop_b)
+            ext[(1) * BLOCK + c] = xa[0]
+            ext[(2) * BLOCK + c] = xa[1]
+            ext[(3) * BLOCK + c] = xa[2]
+            ext[(4) * BLOCK + c] = xa[3]
+            ext[(5) * BLOCK + c] = xa[4]
+            ext[(6) * BLOCK + c] = xa[5]
+            ext[(7) * BLOCK + c] = xa[6]
+            ext[(8) * BLOCK + c] = xa[7]
+            ext[(9) * BLOCK + c] = xa[8]
+            ext[(10) * BLOCK + c] = xa[9]
+            ext[(11) * BLOCK + c] = xa[10]
+            ext[(12) * BLOCK + c] = xa[11]
+            ext[(14) * BLOCK + c] = xb[0]
+            ext[(15) * BLOCK + c] = xb[1]
+            ext[(16) * BLOCK + c] = xb[2]
+            ext[(17) * BLOCK + c] = xb[3]
+            ext[(18) * BLOCK + c] = xb[4]
+            ext[(19) * BLOCK + c] = xb[5]
+            ext[(20) * BLOCK + c] = xb[6]
+            ext[(21) * BLOCK + c] = xb[7]
+            ext[(22) * BLOCK + c] = xb[8]
+            ext[(23) * BLOCK + c] = xb[9]
+            ext[(24) * BLOCK + c] = xb[10]
+            ext[(25) * BLOCK + c] = xb[11]
         cx0 = _fmin(ta[2] if wa else np.inf, tb[2] if wb else np.inf)
         cx1 = _fmax(ta[3] if wa else -np.inf, tb[3] if wb else -np.inf)
         cya = _fmin(ta[4] if wa else np.inf, tb[4] if wb else np.inf)
@@ -340,6 +362,42 @@ def _draw_block(
         bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_window) if fits else 0.0
         cell_rows = np.int64(cyb - cya) + 1 if fits else 0
         n_rows = cell_rows if cell_rows > n_rows else n_rows
+    return n_rows
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_block(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    bs: np.ndarray,
+    rows: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    coef: np.ndarray,
+    t: np.ndarray,
+    ti: np.ndarray,
+    rb: np.ndarray,
+    izbuf: np.ndarray,
+    chan_out: np.ndarray,
+) -> None:
+    """
+    Depth only: draw the n cells (i0 + c, j), c < n <= BLOCK, of a source row into the band y0..y1, set up together.
+
+    Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
+    branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
+    CELL_LANES-wide passes as _draw_cell_z. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
+    _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
+    triangle, a cell taller than FAST_ROWS or wider than CELL_LANES.
+    """
+    width = izbuf.shape[1]
+    n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0])  # no extra rows
     _block_rows(bs, n_rows, n, rows)
     zero = np.float32(0.0)
     for c in range(n):

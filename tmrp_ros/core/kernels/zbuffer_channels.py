@@ -3,9 +3,9 @@
 """
 The z-buffer with channels, deferred: every pixel's surface first, then each channel once per pixel.
 
-raster_zbuffer_channels draws the surfaces as the depth-only kernel does (:mod:`.zbuffer`: the cell pass, or one by
-one), each drawn triangle storing its planes in a per-thread table and each pixel the id of the triangle that won
-it (first writer wins ties, as there); _finish_channels then evaluates every channel once per pixel from that
+raster_zbuffer_channels draws the surfaces as the depth-only kernel does (:mod:`.zbuffer`: the block pass,
+_draw_block_ids, or cell by cell, _cell_general_ids), each drawn triangle storing its planes in a per-thread table
+and each pixel the id of the triangle that won it (first writer wins ties, as there); _finish_channels then evaluates every channel once per pixel from that
 triangle's row. The same operations as drawing each channel with each triangle (raster_zbuffer's per-triangle
 channel path, which the tests hold this kernel to, bit for bit), without the overdraw. The zbuffer backend runs it
 for sets of linear channels (0.8x the per-triangle path's time at #1); with a nearest channel the per-pixel pick of
@@ -29,6 +29,17 @@ from tmrp_ros.core.kernels._edges import (
     _store_edge,
 )
 from tmrp_ros.core.kernels.footprints import _band_footprints
+from tmrp_ros.core.kernels.zbuffer_block import (
+    _CELL,
+    _EXT,
+    _TRI_A,
+    _TRI_B,
+    BLOCK_SCRATCH_ROWS,
+    FAST_ROWS,
+    _block_rows,
+    _block_setup,
+    _fmax,
+)
 from tmrp_ros.core.kernels.zbuffer_cell import (
     _SLOT,
     CELL_LANES,
@@ -324,6 +335,195 @@ def _draw_zi(
                 idbuf[ur, ux] = tid
 
 
+@njit(cache=True, nogil=True)
+def _cell_general_ids(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    t: np.ndarray,
+    ti: np.ndarray,
+    rb: np.ndarray,
+    izbuf: np.ndarray,
+    idbuf: np.ndarray,
+    tab: np.ndarray,
+    n_tab: int,
+    tids: np.ndarray,
+) -> int:
+    """
+    Source cell (i, j) into the band y0..y1 with triangle ids, one cell at a time: the cell pass or one by one.
+
+    Each triangle set up gets channel row n_tab, n_tab + 1 (in drawing order); returns the next free row. The path
+    of the cells the block pass (_draw_block_ids) leaves, and of every cell of a target narrower than CELL_LANES.
+    """
+    ws = u.shape[1]
+    width = izbuf.shape[1]
+    drops = _cell_drops(u, v, z, j, i, y0, y1)
+    if drops[0] < 0 and drops[1] < 0:
+        return n_tab
+    n_tri = 0
+    any_steep = False
+    for drop in drops:
+        if drop < 0:
+            continue
+        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
+        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
+        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
+        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
+        zmin = min(az, bz, cz)
+        zmax = max(az, bz, cz)
+        if zmax - zmin > discontinuity_ratio * zmin:
+            continue
+        steep = _steep(az, bz, cz)
+        any_steep |= steep
+        # set up for the cell pass (a steep triangle's slot goes unused: its cell takes the
+        # per-triangle path) with its row n_tab in tab; dropped here when it draws nothing
+        fa, fb, fc = ja * ws + ia, jb * ws + ib, jc * ws + ic
+        drawn = _setup_zc(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri, tab, n_tab,
+                          fa, fb, fc, vals, nearest)  # fmt: skip
+        if drawn:
+            ti[n_tri, 4] = drop
+            tids[n_tri] = n_tab
+            n_tri += 1
+            n_tab += 1
+    if n_tri == 0:
+        return n_tab
+    if width >= CELL_LANES and not any_steep:
+        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
+        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
+        cya = min(ti[0, 2], ti[n_tri - 1, 2])
+        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
+        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
+            _draw_cell_zc(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb, idbuf, tids[0], tids[n_tri - 1])
+            return n_tab
+    for s in range(n_tri):  # a steep triangle, or a cell larger than the cell pass: one by one
+        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
+        _draw_zi(
+            u[ja, ia],
+            v[ja, ia],
+            z[ja, ia],
+            u[jb, ib],
+            v[jb, ib],
+            z[jb, ib],
+            u[jc, ic],
+            v[jc, ic],
+            z[jc, ic],
+            y0,
+            y1,
+            izbuf,
+            idbuf,
+            tids[s],
+        )
+    return n_tab
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_block_ids(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    bs: np.ndarray,
+    ext: np.ndarray,
+    rows: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    t: np.ndarray,
+    ti: np.ndarray,
+    rb: np.ndarray,
+    izbuf: np.ndarray,
+    idbuf: np.ndarray,
+    tab: np.ndarray,
+    n_tab: int,
+    tids: np.ndarray,
+) -> int:
+    """
+    :func:`.zbuffer_block._draw_block` with triangle ids: the block's cells set up together, drawn as _draw_cell_zc.
+
+    Each drawn triangle gets its channel row (_channel_row) n_tab, n_tab + 1, ... in the order the per-cell path
+    gives (cells in raster order, a cell's triangles in _cell_drops' order), so the ids, the rows and the bits are
+    _cell_general_ids'; the cells the block pass does not take go through it. Returns the next free row.
+    """
+    width = izbuf.shape[1]
+    ws = u.shape[1]
+    n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext)
+    _block_rows(bs, n_rows, n, rows)
+    zero = np.float32(0.0)
+    for c in range(n):
+        kind = bs[_CELL * BLOCK + c]
+        if kind == 0.0:
+            continue
+        if kind == 2.0:
+            n_tab = _cell_general_ids(
+                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, t, ti, rb, izbuf, idbuf, tab, n_tab,
+                tids,
+            )  # fmt: skip
+            continue
+        id1 = -1
+        id2 = -1
+        for tri in range(2):
+            o = _TRI_A if tri == 0 else _TRI_B
+            if bs[(o + 2) * BLOCK + c] > bs[(o + 3) * BLOCK + c]:
+                continue  # draws nothing
+            x = tri * _EXT
+            ja, ia, jb, ib, jc, ic = _triangle_corners(j, i0 + c, np.int64(ext[x * BLOCK + c]))
+            _channel_row(
+                tab, n_tab, ja * ws + ia, jb * ws + ib, jc * ws + ic, vals, nearest,
+                ext[(x + 1) * BLOCK + c], ext[(x + 2) * BLOCK + c], ext[(x + 3) * BLOCK + c],
+                ext[(x + 4) * BLOCK + c], ext[(x + 5) * BLOCK + c], ext[(x + 6) * BLOCK + c],
+                ext[(x + 7) * BLOCK + c], ext[(x + 8) * BLOCK + c], ext[(x + 9) * BLOCK + c],
+                ext[(x + 10) * BLOCK + c], ext[(x + 11) * BLOCK + c], ext[(x + 12) * BLOCK + c],
+                bs[(o + 19) * BLOCK + c], bs[(o + 20) * BLOCK + c], bs[(o + 21) * BLOCK + c],
+            )  # fmt: skip
+            if tri == 0:
+                id1 = n_tab
+            id2 = n_tab
+            n_tab += 1
+        i1 = np.int32(id1 if id1 >= 0 else id2)  # the first drawn, as the per-cell path's slot 0
+        i2 = np.int32(id2)
+        fxw = bs[(_CELL + 3) * BLOCK + c]
+        xw = np.int64(fxw)
+        gx1 = np.float32(bs[(_TRI_A + 21) * BLOCK + c])
+        gx2 = np.float32(bs[(_TRI_B + 21) * BLOCK + c])
+        d1 = np.float32(fxw - bs[_TRI_A * BLOCK + c])
+        d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
+        ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
+        yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
+        for r in range(yb - ya + 1):
+            uy = np.uint64(ya - y0 + r)
+            at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
+            lo1 = rows[at]
+            hi1 = rows[at + np.uint64(FAST_ROWS * BLOCK)]
+            lo2 = rows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
+            hi2 = rows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
+            g1 = rows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
+            e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
+            g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
+            e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
+            for k in range(CELL_LANES):
+                fk = np.float32(k)
+                p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
+                p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                ux = np.uint64(xw + k)
+                old = izbuf[uy, ux]
+                best = _fmax(old, p1)
+                who = i1 if p1 > old else idbuf[uy, ux]
+                izbuf[uy, ux] = _fmax(best, p2)
+                idbuf[uy, ux] = i2 if p2 > best else who
+    return n_tab
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def raster_zbuffer_channels(
     u: np.ndarray,
@@ -376,67 +576,26 @@ def raster_zbuffer_channels(
         t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
         rb = np.empty(8 * CELL_ROWS, np.float32)
+        bs = np.empty(BLOCK_SCRATCH_ROWS * BLOCK)
+        ext = np.empty(2 * _EXT * BLOCK)
+        rows = np.empty(8 * FAST_ROWS * BLOCK, np.float32)
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 or lo[j, blk] > y1:
                     continue
-                for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
-                    drops = _cell_drops(u, v, z, j, i, y0, y1)
-                    if drops[0] < 0 and drops[1] < 0:
-                        continue
-                    n_tri = 0
-                    any_steep = False
-                    for drop in drops:
-                        if drop < 0:
-                            continue
-                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
-                        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
-                        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
-                        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
-                        zmin = min(az, bz, cz)
-                        zmax = max(az, bz, cz)
-                        if zmax - zmin > discontinuity_ratio * zmin:
-                            continue
-                        steep = _steep(az, bz, cz)
-                        any_steep |= steep
-                        # set up for the cell pass (a steep triangle's slot goes unused: its cell takes the
-                        # per-triangle path) with its row n_tab in tab; dropped here when it draws nothing
-                        fa, fb, fc = ja * ws + ia, jb * ws + ib, jc * ws + ic
-                        drawn = _setup_zc(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri, tab, n_tab,
-                                          fa, fb, fc, vals, nearest)  # fmt: skip
-                        if drawn:
-                            ti[n_tri, 4] = drop
-                            tids[n_tri] = n_tab
-                            n_tri += 1
-                            n_tab += 1
-                    if n_tri == 0:
-                        continue
-                    if width >= CELL_LANES and not any_steep:
-                        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
-                        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
-                        cya = min(ti[0, 2], ti[n_tri - 1, 2])
-                        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
-                        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
-                            _draw_cell_zc(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb, idbuf, tids[0], tids[n_tri - 1])
-                            continue
-                    for s in range(n_tri):  # a steep triangle, or a cell larger than the cell pass: one by one
-                        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
-                        _draw_zi(
-                            u[ja, ia],
-                            v[ja, ia],
-                            z[ja, ia],
-                            u[jb, ib],
-                            v[jb, ib],
-                            z[jb, ib],
-                            u[jc, ic],
-                            v[jc, ic],
-                            z[jc, ic],
-                            y0,
-                            y1,
-                            izbuf,
-                            idbuf,
-                            tids[s],
-                        )
+                i0 = blk * BLOCK
+                i1 = min(ws - 1, (blk + 1) * BLOCK)
+                if width >= CELL_LANES:
+                    n_tab = _draw_block_ids(
+                        u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, vals, nearest, t, ti,
+                        rb, izbuf, idbuf, tab, n_tab, tids,
+                    )  # fmt: skip
+                    continue
+                for i in range(i0, i1):
+                    n_tab = _cell_general_ids(
+                        u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, t, ti, rb, izbuf, idbuf, tab, n_tab,
+                        tids,
+                    )  # fmt: skip
         _finish_channels(idbuf, tab, y0, y1, nearest, chan_out)
         _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
         _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)

@@ -268,6 +268,10 @@ def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], 
         assert spin_until(ros_node, lambda: int(diag.get('dropped.encoding', 0)) >= 2, 5.0), diag
     assert int(diag['dropped.input']) >= 1
     assert int(diag['dropped.time_backwards']) >= 1
+    # the registered frames' time by stage: each measured, none more than the whole
+    stages = [float(diag[f'{k}_ms_median']) for k in ('decode', 'register', 'publish')]
+    assert all(0.0 <= ms <= float(diag['processing_ms_median']) for ms in stages), diag
+    assert stages[1] > 0.0, diag
 
 
 @pytest.mark.parametrize('reliability', ['best_effort', 'reliable'])

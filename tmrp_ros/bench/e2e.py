@@ -6,7 +6,8 @@ End-to-end benchmark: publisher process -> tmrp_register_node process -> subscri
 ``python -m tmrp_ros.bench.e2e [--experiments 1,2] [--rate 30] [--seconds 15]`` runs, per experiment, the synthetic
 publisher (depth + camera_infos, optionally IR) at a fixed rate, the node, and a subscriber here, all on the same
 machine on a private localhost-only ROS domain. It prints delivered frames/s, latency (header stamp to the
-subscriber's callback, median and p95) and the node's own processing time and drops from /diagnostics.
+subscriber's callback, median and p95) and the node's own processing time (and of it registering and publishing)
+and drops from /diagnostics.
 """
 
 from __future__ import annotations
@@ -90,6 +91,8 @@ def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str,
         'lat_med': statistics.median(lat) if lat else float('nan'),
         'lat_p95': lat[min(len(lat) - 1, int(0.95 * len(lat)))] if lat else float('nan'),
         'proc_med': diag.get('processing_ms_median', 'nan'),
+        'reg_med': diag.get('register_ms_median', 'nan'),
+        'pub_med': diag.get('publish_ms_median', 'nan'),
         'frames_in': delta('frames_in'),
         'dropped': delta('dropped_total'),
     }
@@ -114,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print(
         f'{"exp":>3} {"sizes":>22} {"frames/s":>9} {"lat med ms":>10} {"lat p95 ms":>10} {"node ms":>8} '
-        f'{"in":>5} {"out":>5} {"dropped":>7}'
+        f'{"reg ms":>7} {"pub ms":>7} {"in":>5} {"out":>5} {"dropped":>7}'
     )
     logs = Path(tempfile.mkdtemp(prefix='tmrp_e2e_'))
     sizes = {'1': '320x288->2560x1440', '2': '640x576->4096x3072'}
@@ -146,7 +149,8 @@ def main(argv: list[str] | None = None) -> int:
             r = _measure(args.seconds, args.warmup, 180.0)
         print(
             f'{exp:>3} {sizes[exp]:>22} {r["fps"]:9.1f} {r["lat_med"]:10.1f} {r["lat_p95"]:10.1f} '
-            f'{float(r["proc_med"]):8.1f} {r["frames_in"]:5d} {r["frames"]:5d} {r["dropped"]:7d}',
+            f'{float(r["proc_med"]):8.1f} {float(r["reg_med"]):7.1f} {float(r["pub_med"]):7.1f} {r["frames_in"]:5d} '
+            f'{r["frames"]:5d} {r["dropped"]:7d}',
             flush=True,
         )
     print(f'logs: {logs}')

@@ -132,6 +132,8 @@ class RegisterNode(Node):
         self._frames_out = 0
         self._latency_ms: collections.deque[float] = collections.deque(maxlen=200)
         self._process_ms: collections.deque[float] = collections.deque(maxlen=200)
+        #: per stage of _process (milliseconds, the last 200 frames): decoding the inputs, registering, publishing
+        self._stage_ms = {stage: collections.deque[float](maxlen=200) for stage in ('decode', 'register', 'publish')}
         self._out_times: collections.deque[float] = collections.deque(maxlen=200)
         self._depth_info: CameraInfo | None = None
         self._rgb_info: CameraInfo | None = None
@@ -563,6 +565,7 @@ class RegisterNode(Node):
             settings = self._extrinsic_from_tf(depth_msg.header.frame_id, rgb_frame, settings)
         reg = self._registration_for(depth_info, rgb_info, generation, settings)
         limit = settings.values['max_source_pixels']
+        t_decode = time.perf_counter()
         depth, _ = message_to_array(depth_msg, depth=True, max_pixels=limit)
         decoded = {name: message_to_array(m, depth=False, max_pixels=limit) for name, m in frame.channels.items()}
         channels = {name: arr for name, (arr, _) in decoded.items()}
@@ -572,7 +575,9 @@ class RegisterNode(Node):
                 raise EncodingError(msg)
         guided = settings.values['edge_guide'] == 'rgb' and reg.method == 'zbuffer'  # the guide moves zbuffer's edges
         guide = self._guide_for(stamp, settings, reg.target) if guided else None
+        t_register = time.perf_counter()
         result = reg.register(depth, channels, guide=guide)
+        t_publish = time.perf_counter()
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:
             header.stamp = rgb_info.header.stamp
@@ -582,9 +587,13 @@ class RegisterNode(Node):
         if self._outputs.wants_points():
             self._publish_points(header, stamp, reg.target, result.depth, settings)
         now_ns = self.get_clock().now().nanoseconds
+        t_end = time.perf_counter()
         with self._lock:
             self._frames_out += 1
-            self._process_ms.append(1000.0 * (time.perf_counter() - t_start))
+            self._process_ms.append(1000.0 * (t_end - t_start))
+            self._stage_ms['decode'].append(1000.0 * (t_register - t_decode))
+            self._stage_ms['register'].append(1000.0 * (t_publish - t_register))
+            self._stage_ms['publish'].append(1000.0 * (t_end - t_publish))
             self._latency_ms.append((now_ns - _stamp_ns(header.stamp)) / 1e6)
             self._out_times.append(time.monotonic())
             self._last_out = time.monotonic()
@@ -642,6 +651,7 @@ class RegisterNode(Node):
                 'rate_hz': rate,
                 'latency_ms_median': statistics.median(self._latency_ms) if self._latency_ms else float('nan'),
                 'processing_ms_median': statistics.median(self._process_ms) if self._process_ms else float('nan'),
+                **{f'{k}_ms_median': statistics.median(ms) if ms else float('nan') for k, ms in self._stage_ms.items()},
                 'dropped_total': sum(self._dropped.values()),
                 'dropped': dict(self._dropped),
                 'degraded': dict(self._degraded),
@@ -667,7 +677,10 @@ class RegisterNode(Node):
             ('frames_out', s['frames_out']),
             ('rate_hz', f'{s["rate_hz"]:.2f}'),
             ('latency_ms_median', f'{s["latency_ms_median"]:.1f}'),
-            ('processing_ms_median', f'{s["processing_ms_median"]:.1f}'),
+            *(
+                (f'{k}_ms_median', f'{s[f"{k}_ms_median"]:.1f}')
+                for k in ('processing', 'decode', 'register', 'publish')
+            ),
             ('dropped_total', s['dropped_total']),
         ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
         values += [(f'degraded.{k}', v) for k, v in sorted(s['degraded'].items())]

@@ -8,6 +8,15 @@ export PATH="$PWD/$VENV/bin:$PATH"
 # Our machines send nothing beyond loopback: every ROS participant started by the tests discovers on localhost only.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (RANDOM % 90) + 5 ))}
+# numba keys a cached kernel on its own file only: a kernel whose callee in another module changed would load stale
+# machine code. The tests compile into a cache named after the hash of every module with numba kernels, so any
+# change to one compiles afresh (a few minutes once); the previous caches are removed.
+if [ -z "${NUMBA_CACHE_DIR:-}" ]; then
+  key=$(grep -rl --include='*.py' '@njit' tmrp_ros | sort | xargs cat | sha256sum | cut -c1-16)
+  mkdir -p .numba_cache
+  find .numba_cache -mindepth 1 -maxdepth 1 ! -name "$key" -exec rm -rf {} +
+  export NUMBA_CACHE_DIR="$PWD/.numba_cache/$key"
+fi
 ruff check tmrp_ros test
 ruff format --check tmrp_ros test
 mypy

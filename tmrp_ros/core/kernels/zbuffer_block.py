@@ -205,8 +205,8 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
             rows[at + np.uint64(7 * FAST_ROWS * BLOCK)] = ge
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
-def _block_setup(
+@njit(cache=True, nogil=True, inline='always')
+def _setup_lanes(
     u: np.ndarray,
     v: np.ndarray,
     z: np.ndarray,
@@ -219,12 +219,15 @@ def _block_setup(
     width: int,
     bs: np.ndarray,
     ext: np.ndarray,
+    with_ext: bool,
 ) -> int:
     """
     The block pass's first passes (see _draw_block): the cells' corners and triangles into the scratch bs.
 
-    With ext (2 * _EXT * BLOCK,) float64 (not empty) also each triangle's drop and channel-row values (_EXT).
-    Returns the most rows a cell of the block the pass takes spans.
+    With with_ext also each triangle's drop and channel-row values into ext (2 * _EXT * BLOCK,) float64 (_EXT).
+    Returns the most rows a cell of the block the pass takes spans. Inlined into _block_setup and _block_setup_ext,
+    so that with_ext is a constant there (as a runtime test in the lane loop it cost the depth-only pass its
+    vectorization: 0.65x -> 0.89x the per-cell kernel's time).
     """
     for k in range(4):  # the corners, into the scratch
         uj = np.uint64(j + (k >> 1))
@@ -322,7 +325,7 @@ def _block_setup(
         bs[(_TRI_A + 3) * BLOCK + c] = ta[5] if wa else 0.0
         bs[(_TRI_B + 2) * BLOCK + c] = tb[4] if wb else 1.0
         bs[(_TRI_B + 3) * BLOCK + c] = tb[5] if wb else 0.0
-        if ext.shape[0] > 0:  # the channel kernel's extra rows (see _EXT)
+        if with_ext:  # the channel kernel's extra rows (see _EXT)
             ext[c] = float(drop_a)
             ext[_EXT * BLOCK + c] = float(drop_b)
             ext[(1) * BLOCK + c] = xa[0]
@@ -367,6 +370,43 @@ def _block_setup(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
+def _block_setup(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    width: int,
+    bs: np.ndarray,
+) -> int:
+    """_setup_lanes without the channel kernel's extra rows."""
+    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_setup_ext(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    width: int,
+    bs: np.ndarray,
+    ext: np.ndarray,
+) -> int:
+    """_setup_lanes with the channel kernel's extra rows in ext."""
+    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, True)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
 def _draw_block(
     u: np.ndarray,
     v: np.ndarray,
@@ -398,7 +438,7 @@ def _draw_block(
     triangle, a cell taller than FAST_ROWS or wider than CELL_LANES.
     """
     width = izbuf.shape[1]
-    n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0])  # no extra rows
+    n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs)
     _block_rows(bs, n_rows, n, rows)
     zero = np.float32(0.0)
     for c in range(n):

@@ -37,7 +37,7 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     BLOCK_SCRATCH_ROWS,
     FAST_ROWS,
     _block_rows,
-    _block_setup,
+    _block_setup_ext,
     _fmax,
 )
 from tmrp_ros.core.kernels.zbuffer_cell import (
@@ -457,7 +457,7 @@ def _draw_block_ids(
     """
     width = izbuf.shape[1]
     ws = u.shape[1]
-    n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext)
+    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext)
     _block_rows(bs, n_rows, n, rows)
     zero = np.float32(0.0)
     for c in range(n):

@@ -354,7 +354,7 @@ class K4aBackend(Backend):
         else:
             src_i, dst_i, rot, trans = opts.sdk_calibration
         self.intr = dst_i.array()
-        self.xy = xy_table(src_i)
+        self.xy_planes = np.ascontiguousarray(np.moveaxis(xy_table(src_i), 2, 0))  # (2, H, W): the kernel's layout
         self.rot = np.ascontiguousarray(rot, dtype=np.float32)
         self.trans = np.ascontiguousarray(trans, dtype=np.float32)
         hs, ws = opts.source.height, opts.source.width
@@ -376,7 +376,9 @@ class K4aBackend(Backend):
             if chans[name].dtype not in (np.dtype(np.uint8), np.dtype(np.uint16)):
                 msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
                 raise InputError(msg)
-        k4a_kernels.k4a_vertices(depth_mm, self.xy, self.rot, self.trans, self.intr, self.u, self.v, self.z, self.valid)
+        k4a_kernels.k4a_vertices(
+            depth_mm, self.xy_planes, self.rot, self.trans, self.intr, self.u, self.v, self.z, self.valid
+        )
         vals = self._channel_stack(chans, names)
         modes = np.array([0 if self.opts.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
         planes = self._channel_planes(len(names))

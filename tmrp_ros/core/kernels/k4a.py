@@ -9,7 +9,9 @@ quad onto the other three with midpoint substitutes, ``z_max - z_min > 0.0469344
 TL->BR diagonal splits it with edge rules a1 >= 0 (edge I-TL inclusive) and a2 > 0 (edge BR-I exclusive), Z is
 interpolated affinely in the image, rounded with +0.5, and written iff the pixel is empty or strictly nearer.
 Custom channels (8/16 bit) follow with NEAREST or LINEAR. Rows of the colour image are cut into bands, one thread
-each; within a band quads keep the SDK's order, so ties resolve as the SDK resolves them.
+each; within a band quads keep the SDK's order, so ties resolve as the SDK resolves them. Without custom channels the
+quads take a path with the corners in scalars and wide pixel rows branch-free (vectorized); the vertices are
+computed branch-free too. Both do the SDK's float32 operations in its order: the same bits.
 
 intr layout (float32): [cx, cy, fx, fy, k1..k6, codx, cody, p1, p2, metric_radius, rational_6kt].
 """
@@ -25,43 +27,50 @@ F32 = np.float32
 _RATIO = np.float32(0.04693441759)
 #: Quads per block of a quad row whose target row range is checked against a band at once (as the z-buffer's BLOCK).
 QUAD_BLOCK = 16
+#: A quad's pixel rows narrower than this are drawn with branches (cheaper for a few pixels), wider ones branch-free.
+NARROW = 4
 NEAREST = 0
 LINEAR = 1
 
 
-@njit(cache=True, nogil=True)
-def _project32(intr: np.ndarray, x: np.float32, y: np.float32) -> tuple[np.float32, np.float32, bool]:
-    """SDK projection of a normalized point, float32."""
+@njit(cache=True, nogil=True, inline='always')
+def _project32s(
+    cx: np.float32, cy: np.float32, fx: np.float32, fy: np.float32,
+    k1: np.float32, k2: np.float32, k3: np.float32, k4: np.float32, k5: np.float32, k6: np.float32,
+    codx: np.float32, cody: np.float32, p1: np.float32, p2: np.float32, mr2: np.float32, rational: bool,
+    x: np.float32, y: np.float32,
+) -> tuple[np.float32, np.float32, bool]:  # fmt: skip
+    """
+    SDK projection of a normalized point, float32, from scalars and without branches (so that a loop over it vectorizes).
+
+    mr2 is the squared metric radius; beyond it the point is refused (False, u and v then undefined).
+    """
     one = F32(1.0)
     two = F32(2.0)
-    xp = x - intr[10]
-    yp = y - intr[11]
+    xp = x - codx
+    yp = y - cody
     xp2 = xp * xp
     yp2 = yp * yp
     xyp = xp * yp
     rs = xp2 + yp2
-    mr = intr[14]
-    if rs > mr * mr:
-        return F32(0.0), F32(0.0), False
     rss = rs * rs
     rsc = rss * rs
-    a = one + intr[4] * rs + intr[5] * rss + intr[6] * rsc
-    b = one + intr[7] * rs + intr[8] * rss + intr[9] * rsc
-    d = a / b if b != F32(0.0) else a
-    cross = xyp if intr[15] != F32(0.0) else two * xyp
-    p1 = intr[12]
-    p2 = intr[13]
+    a = one + k1 * rs + k2 * rss + k3 * rsc
+    b = one + k4 * rs + k5 * rss + k6 * rsc
+    q = a / b
+    d = q if b != F32(0.0) else a
+    cross = xyp if rational else two * xyp
     xd = xp * d + p2 * (rs + two * xp2) + p1 * cross
     yd = yp * d + p1 * (rs + two * yp2) + p2 * cross
-    u = intr[2] * (xd + intr[10]) + intr[0]
-    v = intr[3] * (yd + intr[11]) + intr[1]
-    return u, v, True
+    u = fx * (xd + codx) + cx
+    v = fy * (yd + cody) + cy
+    return u, v, not (rs > mr2)
 
 
-@njit(cache=True, nogil=True, parallel=True)
+@njit(cache=True, nogil=True, parallel=True, error_model='numpy')
 def k4a_vertices(
     depth_mm: np.ndarray,
-    xy: np.ndarray,
+    xy_planes: np.ndarray,
     rot: np.ndarray,
     trans_mm: np.ndarray,
     intr: np.ndarray,
@@ -70,32 +79,46 @@ def k4a_vertices(
     z_out: np.ndarray,
     valid_out: np.ndarray,
 ) -> None:
-    """Depth (H, W) uint16 mm -> colour-image vertices (float32 u, v, colour-frame Z in mm) and validity."""
+    """
+    Depth (H, W) uint16 mm -> colour-image vertices (float32 u, v, colour-frame Z in mm) and validity.
+
+    xy_planes (2, H, W) float32: the depth camera's normalized rays (x = NaN: none), as two planes (an interleaved
+    (H, W, 2) table makes the vectorized loop gather, ~6x slower).
+
+    Every pixel is computed and the invalid ones (depth 0, no ray, Z <= 0, beyond the metric radius) get 0, with
+    selects instead of branches: the row loop vectorizes, and the valid values are the SDK's float32 bits.
+    """
     hs, ws = depth_mm.shape
+    cx, cy, fx, fy = intr[0], intr[1], intr[2], intr[3]
+    k1, k2, k3, k4, k5, k6 = intr[4], intr[5], intr[6], intr[7], intr[8], intr[9]
+    codx, cody, p1, p2 = intr[10], intr[11], intr[12], intr[13]
+    mr2 = intr[14] * intr[14]
+    rational = intr[15] != F32(0.0)
+    r00, r01, r02 = rot[0, 0], rot[0, 1], rot[0, 2]
+    r10, r11, r12 = rot[1, 0], rot[1, 1], rot[1, 2]
+    r20, r21, r22 = rot[2, 0], rot[2, 1], rot[2, 2]
+    t0, t1, t2 = trans_mm[0], trans_mm[1], trans_mm[2]
+    zero = F32(0.0)
     for j in prange(hs):
         for i in range(ws):
-            d = F32(depth_mm[j, i])
-            x = xy[j, i, 0]
-            ok = depth_mm[j, i] != 0 and not math.isnan(x)
-            if ok:
-                px = x * d
-                py = xy[j, i, 1] * d
-                pz = d
-                xc = rot[0, 0] * px + rot[0, 1] * py + rot[0, 2] * pz + trans_mm[0]
-                yc = rot[1, 0] * px + rot[1, 1] * py + rot[1, 2] * pz + trans_mm[1]
-                zc = rot[2, 0] * px + rot[2, 1] * py + rot[2, 2] * pz + trans_mm[2]
-                ok = zc > F32(0.0)
-                if ok:
-                    u, v, ok = _project32(intr, xc / zc, yc / zc)
-                    if ok:
-                        u_out[j, i] = u
-                        v_out[j, i] = v
-                        z_out[j, i] = zc
+            raw = depth_mm[j, i]
+            d = F32(raw)
+            x = xy_planes[0, j, i]
+            px = x * d
+            py = xy_planes[1, j, i] * d
+            pz = d
+            xc = r00 * px + r01 * py + r02 * pz + t0
+            yc = r10 * px + r11 * py + r12 * pz + t1
+            zc = r20 * px + r21 * py + r22 * pz + t2
+            u, v, inside = _project32s(
+                cx, cy, fx, fy, k1, k2, k3, k4, k5, k6, codx, cody, p1, p2, mr2, rational, xc / zc, yc / zc
+            )
+            has_ray = x == x  # noqa: PLR0124 - not NaN, as a compare (math.isnan is a call)
+            ok = (raw != 0) & has_ray & (zc > zero) & inside
+            u_out[j, i] = u if ok else zero
+            v_out[j, i] = v if ok else zero
+            z_out[j, i] = zc if ok else zero
             valid_out[j, i] = ok
-            if not ok:
-                u_out[j, i] = F32(0.0)
-                v_out[j, i] = F32(0.0)
-                z_out[j, i] = F32(0.0)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -151,11 +174,16 @@ def k4a_raster(
             for blk in range(lo.shape[1]):
                 if hi[j, blk] < y0 - 1 or lo[j, blk] > y1:
                     continue
-                _k4a_quads(u, v, z, valid, custom, modes, j, 1 + blk * QUAD_BLOCK, min(ws, 1 + (blk + 1) * QUAD_BLOCK),
-                           y0, y1, width, n_ch, qx, qy, qz, qc, out, custom_out)  # fmt: skip
+                i0 = 1 + blk * QUAD_BLOCK
+                i1 = min(ws, 1 + (blk + 1) * QUAD_BLOCK)
+                if n_ch == 0:
+                    _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, out)
+                else:
+                    _k4a_quads(u, v, z, valid, custom, modes, j, i0, i1, y0, y1, width, n_ch, qx, qy, qz, qc, out,
+                               custom_out)  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def _quad_block_ranges(v: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """
     lo, hi (Hs, n_blocks): min and max target row of the valid vertices of each block of QUAD_BLOCK quads.
@@ -164,18 +192,20 @@ def _quad_block_ranges(v: np.ndarray, valid: np.ndarray) -> tuple[np.ndarray, np
     i = 1 + blk * QUAD_BLOCK ... Row 0 (no quads) and blocks without a valid vertex get inf / -inf.
     """
     hs, ws = v.shape
-    n_blocks = (ws - 1 + QUAD_BLOCK - 1) // QUAD_BLOCK
-    lo = np.full((hs, max(n_blocks, 0)), np.inf)
-    hi = np.full((hs, max(n_blocks, 0)), -np.inf)
-    for j in range(1, hs):
+    n_blocks = max((ws - 1 + QUAD_BLOCK - 1) // QUAD_BLOCK, 0)
+    lo = np.empty((hs, n_blocks))
+    hi = np.empty((hs, n_blocks))
+    for jp in prange(hs):
+        j = np.int64(jp)
         for blk in range(n_blocks):
             a = np.inf
             b = -np.inf
-            for jj in (j - 1, j):
+            for jj in range(max(j - 1, 0), j + 1 if j > 0 else 0):
                 for i in range(blk * QUAD_BLOCK, min(ws, (blk + 1) * QUAD_BLOCK + 1)):
-                    if valid[jj, i]:
-                        a = min(a, float(v[jj, i]))
-                        b = max(b, float(v[jj, i]))
+                    vv = float(v[jj, i])
+                    ok = valid[jj, i]
+                    a = vv if ok and vv < a else a
+                    b = vv if ok and vv > b else b
             lo[j, blk] = a
             hi[j, blk] = b
     return lo, hi
@@ -307,3 +337,128 @@ def _k4a_quads(
                             val = (a1 * qc[c, 2] + s * qc[c, ci] + a2 * qc[c, 0]) / wsum if wsum != 0 else F32(0.0)
                             val = math.floor(val + F32(0.5))
                         custom_out[c, y, x] = val
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmin(a: np.float32, b: np.float32) -> np.float32:
+    """min(a, b) as a select (numba's min stays a call)."""
+    return b if b < a else a
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmax(a: np.float32, b: np.float32) -> np.float32:
+    """max(a, b) as a select."""
+    return b if b > a else a
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _k4a_quads_z(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    valid: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    out: np.ndarray,
+) -> None:
+    """
+    Depth only: the quads i0 <= i < i1 of quad row j into target rows y0 <= y < y1, as _k4a_quads draws them.
+
+    The corners in scalars; a quad at least NARROW pixels wide has each pixel row drawn as a branch-free loop (a
+    pixel keeps its value unless the SDK's test writes it), so that the row loop vectorizes. The same float32
+    arithmetic in the same order, so the same bits.
+    """
+    half = F32(0.5)
+    zero = F32(0.0)
+    fw = float(width)
+    fy_lo = float(y0)
+    fy_hi = float(y1)
+    for i in range(i0, i1):
+        # corners: 0 TL (i-1, j-1), 1 TR (i, j-1), 2 BR (i, j), 3 BL (i-1, j); the invalid ones hold 0
+        k0 = valid[j - 1, i - 1]
+        k1 = valid[j - 1, i]
+        k2 = valid[j, i]
+        k3 = valid[j, i - 1]
+        n_ok = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
+        if n_ok < 3:
+            continue
+        x0, y0c, z0 = u[j - 1, i - 1], v[j - 1, i - 1], z[j - 1, i - 1]
+        x1, y1c, z1 = u[j - 1, i], v[j - 1, i], z[j - 1, i]
+        x2, y2c, z2 = u[j, i], v[j, i], z[j, i]
+        x3, y3c, z3 = u[j, i - 1], v[j, i - 1], z[j, i - 1]
+        if n_ok == 3:
+            if not k0:  # TL <- mid(TR, BL)
+                x0, y0c, z0 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
+            elif not k2:  # BR <- mid(TR, BL)
+                x2, y2c, z2 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
+            elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
+                x1, y1c, z1 = x2, y2c, z2
+                x2, y2c, z2 = (x2 + x3) * half, (y2c + y3c) * half, (z2 + z3) * half
+            else:  # BL <- BR, then BR <- mid(TR, BR)
+                x3, y3c, z3 = x2, y2c, z2
+                x2, y2c, z2 = (x1 + x2) * half, (y1c + y2c) * half, (z1 + z2) * half
+        zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
+        zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
+        if zmax - zmin > _RATIO * zmin:
+            continue
+        fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
+        fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), fw)
+        fy0 = max(float(np.ceil(_fmin(_fmin(y0c, y1c), _fmin(y2c, y3c)))), fy_lo)
+        fy1 = min(float(np.ceil(_fmax(_fmax(y0c, y1c), _fmax(y2c, y3c)))), fy_hi)
+        if fx0 >= fx1 or fy0 >= fy1:
+            continue
+        ix0 = np.int64(fx0)
+        ix1 = np.int64(fx1)
+        if ix1 - ix0 < NARROW:
+            for y in range(np.int64(fy0), np.int64(fy1)):
+                py = F32(y)
+                for x in range(ix0, ix1):
+                    px = F32(x)
+                    s = _area(x0, y0c, x2, y2c, px, py)
+                    below = s >= zero
+                    ix = x3 if below else x1
+                    iy = y3c if below else y1c
+                    iz = z3 if below else z1
+                    a1 = _area(ix, iy, x0, y0c, px, py)
+                    a2 = _area(x2, y2c, ix, iy, px, py)
+                    if not below:
+                        s = -s
+                        a1 = -a1
+                        a2 = -a2
+                    if not (a1 >= zero and a2 > zero):
+                        continue
+                    wsum = a1 + s + a2
+                    zz = (a1 * z2 + s * iz + a2 * z0) / wsum if wsum != zero else zero
+                    z16 = np.uint16(zz + half)
+                    cur = out[y, x]
+                    if cur == 0 or z16 < cur:
+                        out[y, x] = z16
+            continue
+        for y in range(np.int64(fy0), np.int64(fy1)):
+            py = F32(y)
+            uy = np.uint64(y)
+            for x in range(ix0, ix1):
+                px = F32(x)
+                s = _area(x0, y0c, x2, y2c, px, py)
+                below = s >= zero  # the BL triangle on and below the diagonal, else TR
+                ix = x3 if below else x1
+                iy = y3c if below else y1c
+                iz = z3 if below else z1
+                a1 = _area(ix, iy, x0, y0c, px, py)
+                a2 = _area(x2, y2c, ix, iy, px, py)
+                flip = s < zero
+                s = -s if flip else s
+                a1 = -a1 if flip else a1
+                a2 = -a2 if flip else a2
+                wsum = a1 + s + a2
+                q = (a1 * z2 + s * iz + a2 * z0) / wsum
+                zz = q if wsum != zero else zero
+                z16 = np.uint16(zz + half)
+                ux = np.uint64(x)
+                cur = out[uy, ux]
+                hit = (a1 >= zero) & (a2 > zero) & ((cur == 0) | (z16 < cur))
+                out[uy, ux] = z16 if hit else cur

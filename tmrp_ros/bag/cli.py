@@ -138,8 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     p_play.add_argument('--no-clock', action='store_true')
     p_play.add_argument('--wait', type=float, default=0.0, help='seconds to wait after subscribers matched')
     args = parser.parse_args(argv)
+    keep_large_allocations()  # first: its arena setting must come before threads start (tmrp_ros.process.memory)
     configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
-    keep_large_allocations()
     try:
         if args.command == 'info':
             print(info(args.bag))

@@ -52,8 +52,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--method', default='zbuffer')
     parser.add_argument('--repeats', type=int, default=3)
     args = parser.parse_args(argv)
+    keep_large_allocations()  # as tmrp_bag does (first: before threads start)
     configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
-    keep_large_allocations()  # as tmrp_bag does
     warm_up((args.method,))
     values = load_yaml(config_path('synthetic.yaml')) | {'method': args.method}
     tmp = Path(tempfile.mkdtemp(prefix='tmrp_bag_bench_'))

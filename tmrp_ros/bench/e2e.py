@@ -7,7 +7,10 @@ End-to-end benchmark: publisher process -> tmrp_register_node process -> subscri
 publisher (depth + camera_infos, optionally IR) at a fixed rate, the node, and a subscriber here, all on the same
 machine on a private localhost-only ROS domain. It prints delivered frames/s, latency (header stamp to the
 subscriber's callback, median and p95) and the node's own processing time (and of it registering and publishing)
-and drops from /diagnostics.
+and drops from /diagnostics. Beside each experiment a ``floor`` row runs the same publisher and subscriber with
+:mod:`tmrp_ros.bench.null_node` in the node's place: it answers every depth frame with a prebuilt image of the
+registered size, so its row is what publishing and transporting that image costs on this machine (``--no-floor``
+skips it).
 """
 
 from __future__ import annotations
@@ -32,12 +35,14 @@ if TYPE_CHECKING:
 __all__ = ['main', 'watch_outputs']
 
 
-def watch_outputs(node: Any, on_latency: Callable[[float], None]) -> dict[str, str]:
+def watch_outputs(
+    node: Any, on_latency: Callable[[float], None], status_name: str = 'tmrp_register_node'
+) -> dict[str, str]:
     """
     Subscribe node to the registered depth and /diagnostics.
 
-    on_latency gets each output's latency (ms, header stamp to this callback); the returned dict holds the register
-    node's latest /diagnostics key/values.
+    on_latency gets each output's latency (ms, header stamp to this callback); the returned dict holds the latest
+    /diagnostics key/values of the status whose name contains status_name (the register node's, or the null node's).
     """
     from diagnostic_msgs.msg import DiagnosticArray
     from sensor_msgs.msg import Image
@@ -50,7 +55,7 @@ def watch_outputs(node: Any, on_latency: Callable[[float], None]) -> dict[str, s
 
     def on_diag(msg: Any) -> None:
         for st in msg.status:
-            if 'tmrp_register_node' in st.name:
+            if status_name in st.name:
                 diag.update({kv.key: kv.value for kv in st.values})
 
     node.create_subscription(Image, 'depth_registered/image_rect', on_image, 5)
@@ -58,14 +63,14 @@ def watch_outputs(node: Any, on_latency: Callable[[float], None]) -> dict[str, s
     return diag
 
 
-def _measure(seconds: float, warmup: float, startup_timeout: float) -> dict[str, Any]:
+def _measure(seconds: float, warmup: float, startup_timeout: float, status_name: str) -> dict[str, Any]:
     import rclpy
     from rclpy.node import Node
 
     rclpy.init()
     node = Node('tmrp_e2e_subscriber')
     arrivals: list[tuple[float, float]] = []
-    diag = watch_outputs(node, lambda latency_ms: arrivals.append((time.monotonic(), latency_ms)))
+    diag = watch_outputs(node, lambda latency_ms: arrivals.append((time.monotonic(), latency_ms)), status_name)
     end = time.monotonic() + startup_timeout
     while not arrivals and time.monotonic() < end:
         rclpy.spin_once(node, timeout_sec=0.1)
@@ -107,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--warmup', type=float, default=3.0)
     parser.add_argument('--method', choices=METHODS, default='zbuffer')
     parser.add_argument('--ir', action='store_true', help='also register the IR channel')
+    parser.add_argument('--no-floor', action='store_true', help='skip the transport floor (the null node) rows')
     args = parser.parse_args(argv)
     configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
     env = local_ros_env(int(os.environ['ROS_DOMAIN_ID']) if 'ROS_DOMAIN_ID' in os.environ else None)
@@ -116,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         f'{args.rate:.0f} Hz, method {args.method}{" + IR" if args.ir else ""}, {args.seconds:.0f} s measured'
     )
     print(
-        f'{"exp":>3} {"sizes":>22} {"frames/s":>9} {"lat med ms":>10} {"lat p95 ms":>10} {"node ms":>8} '
+        f'{"exp":>5} {"sizes":>20} {"frames/s":>9} {"lat med ms":>10} {"lat p95 ms":>10} {"node ms":>8} '
         f'{"reg ms":>7} {"pub ms":>7} {"in":>5} {"out":>5} {"dropped":>7}'
     )
     logs = Path(tempfile.mkdtemp(prefix='tmrp_e2e_'))
@@ -142,17 +148,22 @@ def main(argv: list[str] | None = None) -> int:
         ]
         if args.ir:
             node += ['-p', "channels:=['ir']"]
-        with (
-            ros_process('tmrp_ros.ros.synthetic_publisher', pub, env=env, log=logs / f'pub{exp}.log'),
-            ros_process('tmrp_ros.ros.node', node, env=env, log=logs / f'node{exp}.log'),
-        ):
-            r = _measure(args.seconds, args.warmup, 180.0)
-        print(
-            f'{exp:>3} {sizes[exp]:>22} {r["fps"]:9.1f} {r["lat_med"]:10.1f} {r["lat_p95"]:10.1f} '
-            f'{float(r["proc_med"]):8.1f} {float(r["reg_med"]):7.1f} {float(r["pub_med"]):7.1f} {r["frames_in"]:5d} '
-            f'{r["frames"]:5d} {r["dropped"]:7d}',
-            flush=True,
-        )
+        runs = [('node', 'tmrp_ros.ros.node', node, 'tmrp_register_node')]
+        if not args.no_floor:
+            runs.append(('floor', 'tmrp_ros.bench.null_node', [], 'tmrp_null_node'))
+        for label, module, module_args, status in runs:
+            with (
+                ros_process('tmrp_ros.ros.synthetic_publisher', pub, env=env, log=logs / f'pub{exp}_{label}.log'),
+                ros_process(module, module_args, env=env, log=logs / f'{label}{exp}.log'),
+            ):
+                r = _measure(args.seconds, args.warmup, 180.0, status)
+            name = exp if label == 'node' else 'floor'
+            print(
+                f'{name:>5} {sizes[exp]:>20} {r["fps"]:9.1f} {r["lat_med"]:10.1f} {r["lat_p95"]:10.1f} '
+                f'{float(r["proc_med"]):8.1f} {float(r["reg_med"]):7.1f} {float(r["pub_med"]):7.1f} '
+                f'{r["frames_in"]:5d} {r["frames"]:5d} {r["dropped"]:7d}',
+                flush=True,
+            )
     print(f'logs: {logs}')
     return 0
 

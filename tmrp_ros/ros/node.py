@@ -709,8 +709,8 @@ def main(args: list[str] | None = None) -> None:
         summary = '\n\n'.join((__doc__ or '').strip().split('\n\n')[:2]).split(': ', 1)[-1]
         print(usage('tmrp_register_node', summary, PARAMETERS))
         return
+    keep_large_allocations()  # image-sized buffers stay in the heap, in every thread (first: before threads start)
     configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
-    keep_large_allocations()  # every frame moves image-sized buffers: keep them in the heap (tmrp_ros.process.memory)
     spin_node(RegisterNode, 'tmrp_register_node', args)
 
 

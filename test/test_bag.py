@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from tmrp_ros.bag import BagError, info, main, register_bag
+from tmrp_ros.bag.register import SQLITE_PAGE_SIZE
 from tmrp_ros.core import Registration, synthetic
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.launching import config_path
@@ -63,6 +64,15 @@ def test_offline_registration_equals_the_core(tmp_path: Path, storage: str) -> N
         np.testing.assert_array_equal(msgconv.image_to_array(ir_msg), want.channels['ir'])  # type: ignore[arg-type]
         info_msg = got['/cam/depth_registered/camera_info'][stamp]
         assert (info_msg.width, info_msg.height) == (320, 180)  # type: ignore[attr-defined]
+    if storage != 'sqlite3':  # the output is sqlite3: written with large pages, an intact database
+        import sqlite3
+
+        db = sqlite3.connect(next(out.glob('*.db3')))
+        try:
+            assert db.execute('PRAGMA page_size').fetchone() == (SQLITE_PAGE_SIZE,)
+            assert db.execute('PRAGMA integrity_check').fetchone() == ('ok',)
+        finally:
+            db.close()
 
 
 def test_info_finds_the_depth_pair(tmp_path: Path) -> None:

@@ -14,6 +14,7 @@ import collections
 import dataclasses
 import os
 import shutil
+import sqlite3
 import sys
 import time
 import types
@@ -207,6 +208,7 @@ def register_bag(
             try:
                 writer = sink.call(lambda: Writer(tmp, version=9, storage_plugin=plugin))
                 sink.call(writer.open)
+                sink.call(lambda: _large_sqlite_pages(writer))
 
                 def add(topic: str, msgtype: str, qos: Any = ()) -> Any:
                     return sink.call(
@@ -466,6 +468,20 @@ def _run(
     if not summary.dropped['no_camera_info']:
         del summary.dropped['no_camera_info']
     bar.update(hi or reader.end_time, summary.frames_out, final=True)
+
+
+#: SQLite page size of the sqlite3 bags written (its largest): a 7.4 MB image is a chain of 113 overflow pages, not
+#: 1,800 of the default 4 KiB, which measured 5.5 -> 4.3 ms per 2560x1440 image written. Any SQLite reads the file.
+SQLITE_PAGE_SIZE = 65536
+
+
+def _large_sqlite_pages(writer: Any) -> None:
+    """Give a freshly opened sqlite3 bag (nothing written yet) SQLITE_PAGE_SIZE pages; other storages: nothing."""
+    conn = getattr(getattr(writer, 'storage', None), 'conn', None)
+    if not isinstance(conn, sqlite3.Connection):
+        return
+    conn.execute(f'PRAGMA page_size={SQLITE_PAGE_SIZE}')
+    conn.execute('VACUUM')  # the schema is already there: VACUUM rewrites the (empty) file with the new page size
 
 
 def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -> Any:

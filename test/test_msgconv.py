@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tmrp_ros.core import EncodingError
-from tmrp_ros.ros.msgconv import fill_image, image_to_array
+from tmrp_ros.ros.msgconv import ImageBuffer, fill_image, fill_image_from_buffer, image_to_array
 
 
 def _msg(arr: np.ndarray, encoding: str, *, pad: int = 0, big: bool = False) -> types.SimpleNamespace:
@@ -100,3 +100,32 @@ def test_scaled_camera_info_describes_the_scaled_model() -> None:
     assert (info.width, info.height) == (320, 240)
     np.testing.assert_allclose(np.reshape(info.k, (3, 3)), target.K, atol=1e-12)
     np.testing.assert_allclose(np.reshape(info.p, (3, 4))[:, :3], target.K, atol=1e-12)
+
+
+@pytest.mark.parametrize(('dtype', 'encoding'), [(np.uint16, '16UC1'), (np.float32, '32FC1')])
+def test_an_image_buffer_is_the_message_data_without_a_copy(dtype: type, encoding: str) -> None:
+    """What is written into ImageBuffer.array is the message's data: the same fields and bytes as fill_image."""
+    image_type = pytest.importorskip('sensor_msgs.msg').Image  # the real message: its _data path
+
+    buf = ImageBuffer(3, 5, dtype)
+    assert buf.fits(3, 5, dtype)
+    assert not buf.fits(5, 3, dtype)
+    assert not buf.fits(3, 5, np.uint8)
+    assert buf.array.shape == (3, 5)
+    assert buf.array.dtype == dtype
+    assert not buf.array.any()
+    buf.array[...] = np.arange(15, dtype=dtype).reshape(3, 5)
+    msg, ref = image_type(), image_type()
+    fill_image_from_buffer(msg, buf)
+    fill_image(ref, buf.array.copy())
+    assert (msg.height, msg.width, msg.encoding, msg.step, msg.is_bigendian) == (
+        ref.height,
+        ref.width,
+        ref.encoding,
+        ref.step,
+        ref.is_bigendian,
+    )
+    assert msg.encoding == encoding
+    assert bytes(msg.data) == bytes(ref.data)
+    buf.array[0, 0] = 99  # the message owns the buffer's bytes: no copy was made
+    np.testing.assert_array_equal(image_to_array(msg)[0, 0], 99)

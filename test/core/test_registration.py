@@ -291,3 +291,42 @@ def test_warm_up_reports_progress_and_refuses_unknown_methods() -> None:
     assert any('splat (float32 depth)' in line for line in lines)
     with pytest.raises(InputError, match='bilinear'):
         warm_up(('bilinear',))
+
+
+@pytest.mark.parametrize('method', [*METHODS, 'k4a'])
+@pytest.mark.parametrize('dtype', ['uint16', 'float32'])
+def test_out_receives_the_depth_as_registered_without_it(method: Method, dtype: str) -> None:
+    """register(..., out=) writes the same depth into the given array (over stale contents) and returns it."""
+    source, target, t, frame = _scene()
+    reg = Registration(source, target, t, method)
+    depth = frame.depth_mm if dtype == 'uint16' else frame.depth_m
+    want = reg.register(depth, {'ir': frame.ir})
+    out = np.full((target.height, target.width), 7, depth.dtype)  # stale values must all be overwritten
+    got = reg.register(depth, {'ir': frame.ir}, out=out)
+    assert got.depth is out
+    np.testing.assert_array_equal(out, want.depth)
+    np.testing.assert_array_equal(got.channels['ir'], want.channels['ir'])
+
+
+def test_out_with_the_guide_and_bad_outs() -> None:
+    """With the RGB guide out holds the guided depth; a wrong out is refused naming what is wrong."""
+    source, target, t, frame = _scene()
+    reg = Registration(source, target, t)
+    rgb = np.zeros((target.height, target.width, 3), np.uint8)
+    rgb[:, target.width // 2 :] = 200
+    want = reg.register(frame.depth_mm, guide=rgb).depth
+    out = np.zeros((target.height, target.width), np.uint16)
+    assert reg.register(frame.depth_mm, guide=rgb, out=out).depth is out
+    np.testing.assert_array_equal(out, want)
+    with pytest.raises(InputError, match=r'out must be a \(360, 640\) array of dtype uint16'):
+        reg.register(frame.depth_mm, out=np.zeros((360, 640), np.float32))
+    with pytest.raises(InputError, match=r'out must be a \(360, 640\)'):
+        reg.register(frame.depth_mm, out=np.zeros((10, 10), np.uint16))
+    with pytest.raises(InputError, match='C-contiguous and writeable'):
+        reg.register(frame.depth_mm, out=np.zeros((640, 360), np.uint16).T)
+    ro = np.zeros((360, 640), np.uint16)
+    ro.flags.writeable = False
+    with pytest.raises(InputError, match='C-contiguous and writeable'):
+        reg.register(frame.depth_mm, out=ro)
+    with pytest.raises(InputError, match='numpy array'):
+        reg.register(frame.depth_mm, out=[[0]])  # type: ignore[arg-type]

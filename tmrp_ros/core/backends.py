@@ -99,8 +99,14 @@ class Backend(abc.ABC):
             self._set_up_bands()
 
     @abc.abstractmethod
-    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
-        """Register one checked frame (native byte order, C-contiguous, the source's shape)."""
+    def register(
+        self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
+    ) -> RegistrationResult:
+        """
+        Register one checked frame (native byte order, C-contiguous, the source's shape).
+
+        out, when given (checked: the target's shape, the depth's dtype, C-contiguous), receives the depth.
+        """
 
     def _channel_stack(self, chans: dict[str, NDArray[Any]], names: list[str]) -> NDArray[np.float32]:
         """(C, Hs, Ws) float32 copy of the channels (the kernels read one dtype)."""
@@ -173,11 +179,13 @@ class _BandBackend(MeshBackend, abc.ABC):
         super()._set_up_bands()
         self.zbuf = np.empty((self.threads, self.band_rows, self.opts.target.width), np.float32)
 
-    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+    def register(
+        self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
+    ) -> RegistrationResult:
         """Vertices, then the rasterizer into the depth and channel planes, then the channels in their dtypes."""
         n_valid = self.compute_vertices(depth)
         target = self.opts.target
-        out_depth = np.empty((target.height, target.width), depth.dtype)
+        out_depth = np.empty((target.height, target.width), depth.dtype) if out is None else out
         names = list(chans)
         vals = self._channel_stack(chans, names)
         chan_out = self._channel_planes(len(names))
@@ -308,12 +316,14 @@ class TmrpBackend(MeshBackend):
         super()._set_up_bands()
         self._scratch = None  # per thread: re-made for the new thread count on the next frame
 
-    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+    def register(
+        self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
+    ) -> RegistrationResult:
         """Vertices, the lane pass (depth straight into its output), then the channels."""
         n_valid = self.compute_vertices(depth)
         ht, wt = self.opts.target.height, self.opts.target.width
         hs, ws = self.opts.source.height, self.opts.source.width
-        out_depth = np.empty((ht, wt), depth.dtype)
+        out_depth = np.empty((ht, wt), depth.dtype) if out is None else out
         linear = [n for n in chans if self.opts.interpolation_of(n) == 'linear']
         n_ch = 1 + len(linear)
         if self._out is None or self._out.shape[0] != n_ch:  # per channel count, not per frame
@@ -364,7 +374,9 @@ class K4aBackend(Backend):
         self.valid = np.empty((hs, ws), np.bool_)
         super().__init__(opts)
 
-    def register(self, depth: NDArray[Any], chans: dict[str, NDArray[Any]]) -> RegistrationResult:
+    def register(
+        self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
+    ) -> RegistrationResult:
         """The SDK's vertices and quad rasterizer; channels as its 8/16-bit custom images."""
         if depth.dtype == np.float32:
             mm = np.where(np.isfinite(depth) & (depth > 0), np.floor(depth * 1000.0 + 0.5), 0.0)
@@ -382,7 +394,8 @@ class K4aBackend(Backend):
         vals = self._channel_stack(chans, names)
         modes = np.array([0 if self.opts.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
         planes = self._channel_planes(len(names))
-        out = np.empty((self.opts.target.height, self.opts.target.width), np.uint16)
+        ht, wt = self.opts.target.height, self.opts.target.width
+        out_mm = out if out is not None and out.dtype == np.uint16 else np.empty((ht, wt), np.uint16)
         k4a_kernels.k4a_raster(
             self.u,
             self.v,
@@ -392,16 +405,19 @@ class K4aBackend(Backend):
             modes,
             self.band_rows,
             self.threads,
-            out,
+            out_mm,
             planes,
             np.zeros(len(names), np.float32),
         )
         out_chans = {name: planes[c].astype(chans[name].dtype) for c, name in enumerate(names)}
         n_valid = int(self.valid.sum())
         if depth.dtype == np.float32:
-            metres = np.where(out > 0, out.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+            metres = np.where(out_mm > 0, out_mm.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
+            if out is not None:
+                out[...] = metres
+                metres = out
             return RegistrationResult(metres, out_chans, n_valid)
-        return RegistrationResult(out, out_chans, n_valid)
+        return RegistrationResult(out_mm, out_chans, n_valid)
 
 
 #: method name -> its backend.

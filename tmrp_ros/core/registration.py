@@ -15,6 +15,7 @@ optical axis. Depth out: (Ht, Wt) in the input's dtype and invalid convention, Z
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 import time
@@ -240,6 +241,7 @@ class Registration:
         channels: Mapping[str, NDArray[Any]] | None = None,
         *,
         guide: NDArray[np.uint8] | None = None,
+        out: NDArray[Any] | None = None,
     ) -> RegistrationResult:
         """
         Register one frame.
@@ -252,25 +254,48 @@ class Registration:
                 near each registered depth edge, every pixel takes the side its colour belongs to, depth and
                 channels together; where the colours do not decide it keeps the unguided result
                 (:mod:`tmrp_ros.core.guide`). Method zbuffer only.
+            out: optional (Ht, Wt) C-contiguous, writeable array of the depth's dtype that receives the registered
+                depth (the result's depth is then this array), e.g. a message's own buffer: no allocation and no
+                copy per frame. It must not share memory with the input.
 
         Returns:
             The registered depth (target Z, the input's dtype) and channels (their own dtypes).
 
         Raises:
-            InputError: wrong type, dtype or shape of depth, a channel or the guide.
+            InputError: wrong type, dtype or shape of depth, a channel, the guide or out.
         """
         depth_arr, chans = self._check_frame(depth, channels)
         if guide is not None and self.method != 'zbuffer':
             msg = f'guide works with method zbuffer (its edges), not {self.method}'
             raise InputError(msg)
         guide_arr = None if guide is None else check_guide(guide, self.target.height, self.target.width)
+        out_arr = None if out is None else self._check_out(out, depth_arr)
         self.backend.follow_thread_count()
-        result = self.backend.register(depth_arr, chans)
+        result = self.backend.register(depth_arr, chans, out_arr if guide_arr is None else None)
         if guide_arr is not None:
             result, _changed = apply_guide(
                 result, guide_arr, self.discontinuity_ratio, target_px_per_source_px(self.source, self.target)
             )
+        if out_arr is not None and result.depth is not out_arr:
+            out_arr[...] = result.depth
+            result = dataclasses.replace(result, depth=out_arr)
         return result
+
+    def _check_out(self, out: object, depth: NDArray[Any]) -> NDArray[Any]:
+        ht, wt = self.target.height, self.target.width
+        if not isinstance(out, np.ndarray):
+            msg = f'out must be a numpy array, got {type(out).__name__}'
+            raise InputError(msg)
+        if out.dtype != depth.dtype or out.shape != (ht, wt):
+            msg = f'out must be a ({ht}, {wt}) array of dtype {depth.dtype} (as the depth), got {out.shape} {out.dtype}'
+            raise InputError(msg)
+        if not (out.flags.c_contiguous and out.flags.writeable):
+            msg = 'out must be C-contiguous and writeable'
+            raise InputError(msg)
+        if np.shares_memory(out, depth):
+            msg = 'out must not share memory with the input depth'
+            raise InputError(msg)
+        return out
 
 
 def warm_up(

@@ -29,6 +29,7 @@ __all__ = [
     'CAMERA_INFO_FIELDS',
     'DEPTH_ENCODINGS',
     'ENCODINGS',
+    'ImageBuffer',
     'ImageLike',
     'camera_info_key',
     'convert_depth',
@@ -36,6 +37,7 @@ __all__ = [
     'encoding_for',
     'fill_camera_info',
     'fill_image',
+    'fill_image_from_buffer',
     'image_layout',
     'image_to_array',
     'scale_camera_info',
@@ -178,6 +180,37 @@ def fill_image(msg: Any, arr: NDArray[Any], encoding: str | None = None) -> None
         msg._data = buf  # rclpy: skip the setter's second copy (ros2-from-pypi.md section 3)
     else:
         msg.data = buf
+
+
+class ImageBuffer:
+    """
+    An image's bytes that an Image message can own without a copy, and the (H, W) array over them.
+
+    Registering into ``array`` and handing ``data`` to the message (:func:`fill_image_from_buffer`) replaces the
+    per-frame allocation and copy of :func:`fill_image`. rclpy copies a message's data while ``publish`` runs, so
+    the buffer can take the next frame once that returned.
+    """
+
+    def __init__(self, height: int, width: int, dtype: np.dtype[Any] | type) -> None:
+        """Allocate height * width elements of dtype (zeros), once."""
+        self.dtype = np.dtype(dtype)
+        self.data = array.array('B', bytes(1)) * (height * width * self.dtype.itemsize)
+        self.array: NDArray[Any] = np.frombuffer(self.data, self.dtype).reshape(height, width)
+
+    def fits(self, height: int, width: int, dtype: np.dtype[Any] | type) -> bool:
+        """Whether this buffer holds an image of that size and dtype."""
+        return self.array.shape == (height, width) and self.dtype == np.dtype(dtype)
+
+
+def fill_image_from_buffer(msg: Any, buffer: ImageBuffer, encoding: str | None = None) -> None:
+    """As :func:`fill_image` for ``buffer.array``, the message owning ``buffer.data`` (no copy)."""
+    fields, _ = image_layout(buffer.array, encoding)
+    for key, value in fields.items():
+        setattr(msg, key, value)
+    if hasattr(msg, '_data'):
+        msg._data = buffer.data  # rclpy: the setter would copy it
+    else:
+        msg.data = buffer.data
 
 
 def fill_camera_info(msg: Any, model: CameraModel) -> None:

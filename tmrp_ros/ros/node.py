@@ -576,7 +576,8 @@ class RegisterNode(Node):
         guided = settings.values['edge_guide'] == 'rgb' and reg.method == 'zbuffer'  # the guide moves zbuffer's edges
         guide = self._guide_for(stamp, settings, reg.target) if guided else None
         t_register = time.perf_counter()
-        result = reg.register(depth, channels, guide=guide)
+        out = self._outputs.depth_buffer(reg.target.height, reg.target.width, depth.dtype.newbyteorder('='), settings)
+        result = reg.register(depth, channels, guide=guide, out=out)  # out: the message's bytes (no copy per frame)
         t_publish = time.perf_counter()
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:

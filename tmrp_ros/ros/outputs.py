@@ -13,6 +13,7 @@ from __future__ import annotations
 import array
 from typing import TYPE_CHECKING, Any
 
+import numpy as np
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from tmrp_ros.ros import msgconv
@@ -51,6 +52,22 @@ class Outputs:
         self.channels = {name: pub(Image, f'{name}_registered/image') for name in settings.channels}
         self.points = pub(PointCloud2, 'depth_registered/points') if settings.values['publish_points'] else None
         self._clouds: PointCloudBuilder | None = None
+        self._depth_buffer: msgconv.ImageBuffer | None = None
+
+    def depth_buffer(self, height: int, width: int, dtype: np.dtype[Any], settings: Settings) -> NDArray[Any] | None:
+        """
+        The array to register the next frame's depth into: the depth message's own bytes, allocated once per size.
+
+        None when the output encoding converts the depth (a new array then) or the raw image goes to no subscriber.
+        """
+        encoding = settings.values['output_encoding']
+        if encoding not in ('same', msgconv.encoding_for(np.empty((0, 0), dtype))):
+            return None
+        if not self.depth.get_subscription_count():
+            return None
+        if self._depth_buffer is None or not self._depth_buffer.fits(height, width, dtype):
+            self._depth_buffer = msgconv.ImageBuffer(height, width, dtype)
+        return self._depth_buffer.array
 
     def _all(self) -> list[Any]:
         pubs = [self.depth, self.depth_compressed, self.info, *self.channels.values()]
@@ -81,7 +98,10 @@ class Outputs:
         out_depth = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
         img = Image()
         img.header = header
-        msgconv.fill_image(img, out_depth)
+        if self._depth_buffer is not None and out_depth is self._depth_buffer.array:
+            msgconv.fill_image_from_buffer(img, self._depth_buffer)  # registered into the message's bytes
+        else:
+            msgconv.fill_image(img, out_depth)
         info = CameraInfo()
         msgconv.copy_camera_info(info, target_info)
         info.header = header

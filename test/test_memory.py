@@ -51,7 +51,8 @@ def test_only_entry_points_change_process_settings() -> None:
             for node in ast.walk(stmt):
                 if isinstance(node, ast.Call) and getattr(node.func, 'id', None) == 'keep_large_allocations':
                     assert isinstance(stmt, ast.FunctionDef), f'{path.name} calls it at import'
-    # bench/bag, bag/cli, bench/core, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node
+    # bench/bag, bag/cli, bench/core, bag/fleet's task (the first thing in a dask worker process), bench/fleet, ros/node,
+    # bench/null_node (the e2e bench's transport floor, like for like with the node)
     assert sorted(callers) == [
         ('bag.py', 'main'),
         ('cli.py', 'main'),
@@ -59,4 +60,5 @@ def test_only_entry_points_change_process_settings() -> None:
         ('fleet.py', '_register_task'),
         ('fleet.py', 'main'),
         ('node.py', 'main'),
+        ('null_node.py', 'main'),
     ]

@@ -38,14 +38,14 @@ FAST_ROWS = 8
 #: triangle's _TP rows at _TRI_A or _TRI_B: x0, x1, ya, yb (its clipped bounding box; ya > yb when it draws nothing),
 #: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (as _store_edge), the 1/Z plane
 #: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 2 _cell_general), first and last row, window
-#: start and last column relative to it at _CELL. (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi of b, split
-#: row planes g, e of a and b, goes to a second array, see _block_rows.)
+#: start at _CELL. (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi of b, split row planes g, e of a and b,
+#: goes to a second array, see _block_rows.)
 _CORNERS = 0
 _TP = 22
 _TRI_A = 12
 _TRI_B = _TRI_A + _TP
 _CELL = _TRI_B + _TP
-_ROWS = _CELL + 5
+_ROWS = _CELL + 4
 BLOCK_SCRATCH_ROWS = _ROWS
 
 #: The channel kernel's extra rows per triangle (at 0 and _EXT): the corner it drops, then _z_setup's iza, izb, izc,
@@ -363,7 +363,6 @@ def _setup_lanes(
         bs[(_CELL + 1) * BLOCK + c] = cya if fits else 0.0
         bs[(_CELL + 2) * BLOCK + c] = cyb if fits else 0.0
         bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_window) if fits else 0.0
-        bs[(_CELL + 4) * BLOCK + c] = cx1 - _fmin(cx0, fx_window) if fits else 0.0
         cell_rows = np.int64(cyb - cya) + 1 if fits else 0
         n_rows = cell_rows if cell_rows > n_rows else n_rows
     return n_rows
@@ -433,8 +432,8 @@ def _draw_block(
 
     Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
     branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
-    CELL_LANES-wide passes as _draw_cell_z (half as wide when the cell spans at most 8 columns, as most do at the
-    paper's #2). bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
+    CELL_LANES-wide passes as _draw_cell_z. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
+    _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
     triangle, a cell taller than FAST_ROWS or wider than CELL_LANES.
     """
     width = izbuf.shape[1]
@@ -458,7 +457,6 @@ def _draw_block(
         d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
         ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
-        lanes = CELL_LANES // 2 if bs[(_CELL + 4) * BLOCK + c] < CELL_LANES // 2 else CELL_LANES  # a narrow cell: half
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
@@ -470,7 +468,7 @@ def _draw_block(
             e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
             g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
             e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
-            for k in range(lanes):
+            for k in range(CELL_LANES):
                 fk = np.float32(k)
                 p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                 p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero

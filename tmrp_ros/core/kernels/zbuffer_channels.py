@@ -500,7 +500,6 @@ def _draw_block_ids(
         d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
         ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
-        lanes = CELL_LANES // 2 if bs[(_CELL + 4) * BLOCK + c] < CELL_LANES // 2 else CELL_LANES  # a narrow cell: half
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
@@ -512,7 +511,7 @@ def _draw_block_ids(
             e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
             g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
             e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
-            for k in range(lanes):
+            for k in range(CELL_LANES):
                 fk = np.float32(k)
                 p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                 p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero

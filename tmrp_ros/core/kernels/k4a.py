@@ -425,7 +425,7 @@ def _k4a_quads_z(
                     iz = z3 if below else z1
                     a1 = _area(ix, iy, x0, y0c, px, py)
                     a2 = _area(x2, y2c, ix, iy, px, py)
-                    if not below:
+                    if s < zero:  # as the SDK: the sign of s, not "not below" (which a NaN would flip)
                         s = -s
                         a1 = -a1
                         a2 = -a2

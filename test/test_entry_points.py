@@ -100,6 +100,8 @@ BAD_MODULE_ARGUMENTS = [
     ('tmrp_ros.bench.edges:main', ['--frames', '0'], ('--frames', '0')),
     ('tmrp_ros.bench.edges:main', ['--experiments', '7'], ('7',)),
     ('tmrp_ros.evaluate.__main__:main', ['--size', 'huge'], ('--size', 'huge')),
+    ('tmrp_ros.bench.null_node:main', ['--ros-args', '-p', 'build_per_frame:=maybe'], ('build_per_frame', 'maybe')),
+    ('tmrp_ros.bench.null_node:main', ['--ros-args', '--bogus'], ('--bogus',)),
 ]
 
 
@@ -152,7 +154,7 @@ def test_help_states_the_defaults_and_choices_the_issue_found_missing() -> None:
 
 
 README_MODULES = ['tmrp_ros.node', 'tmrp_ros.synthetic_publisher', 'tmrp_ros.e2e_bench', 'tmrp_ros.bag_bench']
-README_MODULES += ['tmrp_ros.soak', 'tmrp_ros.bench', 'tmrp_ros.bag']
+README_MODULES += ['tmrp_ros.soak', 'tmrp_ros.bench', 'tmrp_ros.bag', 'tmrp_ros.bench.null_node']
 
 
 @pytest.mark.parametrize('module', README_MODULES)

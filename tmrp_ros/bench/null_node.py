@@ -31,7 +31,7 @@ from sensor_msgs.msg import CameraInfo, Image
 
 from tmrp_ros.process.memory import keep_large_allocations
 from tmrp_ros.ros import msgconv
-from tmrp_ros.ros.executable import spin_node
+from tmrp_ros.ros.executable import spin_node, wants_help
 
 __all__ = ['STATUS_NAME', 'NullNode', 'main']
 
@@ -95,6 +95,10 @@ class NullNode(Node):
 
 def main(args: list[str] | None = None) -> Any:
     """Spin the null node until Ctrl-C (with the node's malloc settings, so that the floor is like for like)."""
+    if wants_help(args):
+        print('usage: python -m tmrp_ros.bench.null_node [--help] [--ros-args -p build_per_frame:=true ...]\n')
+        print((__doc__ or '').strip())
+        return 0
     keep_large_allocations()
     spin_node(NullNode, 'tmrp_null_node', args)
     return 0

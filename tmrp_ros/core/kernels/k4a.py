@@ -10,8 +10,9 @@ TL->BR diagonal splits it with edge rules a1 >= 0 (edge I-TL inclusive) and a2 >
 interpolated affinely in the image, rounded with +0.5, and written iff the pixel is empty or strictly nearer.
 Custom channels (8/16 bit) follow with NEAREST or LINEAR. Rows of the colour image are cut into bands, one thread
 each; within a band quads keep the SDK's order, so ties resolve as the SDK resolves them. Without custom channels the
-quads take a path with the corners in scalars and wide pixel rows branch-free (vectorized); the vertices are
-computed branch-free too. Both do the SDK's float32 operations in its order: the same bits.
+quads take a path with the corners in scalars and wide pixel rows branch-free (vectorized); with channels the
+corners are scalars too and the pixels keep the SDK's branches; the vertices are computed branch-free. All do the
+SDK's float32 operations in its order: the same bits.
 
 intr layout (float32): [cx, cy, fx, fy, k1..k6, codx, cody, p1, p2, metric_radius, rational_6kt].
 """
@@ -164,9 +165,6 @@ def k4a_raster(
             out[y, :] = 0
             for c in range(n_ch):
                 custom_out[c, y, :] = invalid_custom[c]
-        qx = np.empty(4, np.float32)
-        qy = np.empty(4, np.float32)
-        qz = np.empty(4, np.float32)
         qc = np.empty((max(n_ch, 1), 4), np.float32)
         for j in range(1, hs):
             # the midpoint substitutes stay inside the hull of the original vertices, so a block whose valid
@@ -179,8 +177,7 @@ def k4a_raster(
                 if n_ch == 0:
                     _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, out)
                 else:
-                    _k4a_quads(u, v, z, valid, custom, modes, j, i0, i1, y0, y1, width, n_ch, qx, qy, qz, qc, out,
-                               custom_out)  # fmt: skip
+                    _k4a_quads(u, v, z, valid, custom, modes, j, i0, i1, y0, y1, width, n_ch, qc, out, custom_out)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -226,53 +223,51 @@ def _k4a_quads(
     y1: int,
     width: int,
     n_ch: int,
-    qx: np.ndarray,
-    qy: np.ndarray,
-    qz: np.ndarray,
     qc: np.ndarray,
     out: np.ndarray,
     custom_out: np.ndarray,
 ) -> None:
-    """The quads i0 <= i < i1 of quad row j, in the SDK's order, drawn into target rows y0 <= y < y1."""
+    """
+    The quads i0 <= i < i1 of quad row j, in the SDK's order, drawn into target rows y0 <= y < y1, with channels.
+
+    qc (max(C, 1), 4) float32 is the scratch of the quad's channel values.
+    """
+    half = F32(0.5)
     for i in range(i0, i1):
-        # corner order: 0 TL (i-1, j-1), 1 TR (i, j-1), 2 BR (i, j), 3 BL (i-1, j)
-        n_bad = 0
-        bad = -1
-        for k in range(4):
-            jj = j - 1 if k < 2 else j
-            ii = i - 1 if k in (0, 3) else i
-            if valid[jj, ii]:
-                qx[k] = u[jj, ii]
-                qy[k] = v[jj, ii]
-                qz[k] = z[jj, ii]
-                for c in range(n_ch):
-                    qc[c, k] = custom[c, jj, ii]
-            else:
-                n_bad += 1
-                bad = k
-        if n_bad >= 2:
+        # corners: 0 TL (i-1, j-1), 1 TR (i, j-1), 2 BR (i, j), 3 BL (i-1, j); x, y, z in scalars (as _k4a_quads_z),
+        # the channels in qc (an invalid corner's entry keeps a stale value that the substitutions never read)
+        k0 = valid[j - 1, i - 1]
+        k1 = valid[j - 1, i]
+        k2 = valid[j, i]
+        k3 = valid[j, i - 1]
+        n_ok = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
+        if n_ok < 3:
             continue
-        half = F32(0.5)
-        if n_bad == 1:
-            if bad == 0:  # TL <- mid(TR, BL)
-                qx[0] = (qx[1] + qx[3]) * half
-                qy[0] = (qy[1] + qy[3]) * half
-                qz[0] = (qz[1] + qz[3]) * half
+        x0, y0c, z0 = u[j - 1, i - 1], v[j - 1, i - 1], z[j - 1, i - 1]
+        x1, y1c, z1 = u[j - 1, i], v[j - 1, i], z[j - 1, i]
+        x2, y2c, z2 = u[j, i], v[j, i], z[j, i]
+        x3, y3c, z3 = u[j, i - 1], v[j, i - 1], z[j, i - 1]
+        for c in range(n_ch):
+            if k0:
+                qc[c, 0] = custom[c, j - 1, i - 1]
+            if k1:
+                qc[c, 1] = custom[c, j - 1, i]
+            if k2:
+                qc[c, 2] = custom[c, j, i]
+            if k3:
+                qc[c, 3] = custom[c, j, i - 1]
+        if n_ok == 3:
+            if not k0:  # TL <- mid(TR, BL)
+                x0, y0c, z0 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
                 for c in range(n_ch):
                     qc[c, 0] = qc[c, 2] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
-            elif bad == 2:  # BR <- mid(TR, BL)
-                qx[2] = (qx[1] + qx[3]) * half
-                qy[2] = (qy[1] + qy[3]) * half
-                qz[2] = (qz[1] + qz[3]) * half
+            elif not k2:  # BR <- mid(TR, BL)
+                x2, y2c, z2 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
                 for c in range(n_ch):
                     qc[c, 2] = qc[c, 0] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
-            elif bad == 1:  # TR <- BR, then BR <- mid(BR, BL)
-                qx[1] = qx[2]
-                qy[1] = qy[2]
-                qz[1] = qz[2]
-                qx[2] = (qx[2] + qx[3]) * half
-                qy[2] = (qy[2] + qy[3]) * half
-                qz[2] = (qz[2] + qz[3]) * half
+            elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
+                x1, y1c, z1 = x2, y2c, z2
+                x2, y2c, z2 = (x2 + x3) * half, (y2c + y3c) * half, (z2 + z3) * half
                 for c in range(n_ch):
                     if modes[c] == NEAREST:
                         qc[c, 1] = qc[c, 2]
@@ -281,12 +276,8 @@ def _k4a_quads(
                         qc[c, 1] = qc[c, 2]
                         qc[c, 2] = math.floor((qc[c, 2] + qc[c, 3]) / 2)
             else:  # BL <- BR, then BR <- mid(TR, BR)
-                qx[3] = qx[2]
-                qy[3] = qy[2]
-                qz[3] = qz[2]
-                qx[2] = (qx[1] + qx[2]) * half
-                qy[2] = (qy[1] + qy[2]) * half
-                qz[2] = (qz[1] + qz[2]) * half
+                x3, y3c, z3 = x2, y2c, z2
+                x2, y2c, z2 = (x1 + x2) * half, (y1c + y2c) * half, (z1 + z2) * half
                 for c in range(n_ch):
                     if modes[c] == NEAREST:
                         qc[c, 3] = qc[c, 2]
@@ -294,27 +285,28 @@ def _k4a_quads(
                     else:
                         qc[c, 3] = qc[c, 2]
                         qc[c, 2] = math.floor((qc[c, 1] + qc[c, 2]) / 2)
-        zmin = min(qz[0], qz[1], qz[2], qz[3])
-        zmax = max(qz[0], qz[1], qz[2], qz[3])
+        zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
+        zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
         if zmax - zmin > _RATIO * zmin:
             continue
-        fx0 = max(math.ceil(min(qx[0], qx[1], qx[2], qx[3])), 0.0)
-        fx1 = min(math.ceil(max(qx[0], qx[1], qx[2], qx[3])), float(width))
-        fy0 = max(math.ceil(min(qy[0], qy[1], qy[2], qy[3])), float(y0))
-        fy1 = min(math.ceil(max(qy[0], qy[1], qy[2], qy[3])), float(y1))
+        fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
+        fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), float(width))
+        fy0 = max(float(np.ceil(_fmin(_fmin(y0c, y1c), _fmin(y2c, y3c)))), float(y0))
+        fy1 = min(float(np.ceil(_fmax(_fmax(y0c, y1c), _fmax(y2c, y3c)))), float(y1))
         if fx0 >= fx1 or fy0 >= fy1:
             continue
-        tlx, tly, tlz = qx[0], qy[0], qz[0]
-        brx, bry, brz = qx[2], qy[2], qz[2]
-        for y in range(int(fy0), int(fy1)):
+        for y in range(np.int64(fy0), np.int64(fy1)):
             py = F32(y)
-            for x in range(int(fx0), int(fx1)):
+            for x in range(np.int64(fx0), np.int64(fx1)):
                 px = F32(x)
-                s = _area(tlx, tly, brx, bry, px, py)
-                ci = 3 if s >= F32(0.0) else 1  # the BL triangle on and below the diagonal, else TR
-                ix, iy, iz = qx[ci], qy[ci], qz[ci]
-                a1 = _area(ix, iy, tlx, tly, px, py)
-                a2 = _area(brx, bry, ix, iy, px, py)
+                s = _area(x0, y0c, x2, y2c, px, py)
+                below = s >= F32(0.0)  # the BL triangle on and below the diagonal, else TR
+                ci = 3 if below else 1
+                ix = x3 if below else x1
+                iy = y3c if below else y1c
+                iz = z3 if below else z1
+                a1 = _area(ix, iy, x0, y0c, px, py)
+                a2 = _area(x2, y2c, ix, iy, px, py)
                 if s < F32(0.0):
                     s = -s
                     a1 = -a1
@@ -322,7 +314,7 @@ def _k4a_quads(
                 if not (a1 >= F32(0.0) and a2 > F32(0.0)):
                     continue
                 wsum = a1 + s + a2
-                zz = (a1 * brz + s * iz + a2 * tlz) / wsum if wsum != F32(0.0) else F32(0.0)
+                zz = (a1 * z2 + s * iz + a2 * z0) / wsum if wsum != F32(0.0) else F32(0.0)
                 z16 = np.uint16(zz + F32(0.5))
                 cur = out[y, x]
                 if cur == 0 or z16 < cur:

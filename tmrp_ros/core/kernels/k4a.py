@@ -232,7 +232,6 @@ def _k4a_quads(
 
     qc (max(C, 1), 4) float32 is the scratch of the quad's channel values.
     """
-    half = F32(0.5)
     for i in range(i0, i1):
         # corners: 0 TL (i-1, j-1), 1 TR (i, j-1), 2 BR (i, j), 3 BL (i-1, j); x, y, z in scalars (as _k4a_quads_z),
         # the channels in qc (an invalid corner's entry keeps a stale value that the substitutions never read)
@@ -257,17 +256,16 @@ def _k4a_quads(
             if k3:
                 qc[c, 3] = custom[c, j, i - 1]
         if n_ok == 3:
+            x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = _substitute(
+                k0, k1, k2, x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3
+            )
             if not k0:  # TL <- mid(TR, BL)
-                x0, y0c, z0 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
                 for c in range(n_ch):
                     qc[c, 0] = qc[c, 2] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
             elif not k2:  # BR <- mid(TR, BL)
-                x2, y2c, z2 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
                 for c in range(n_ch):
                     qc[c, 2] = qc[c, 0] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
             elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
-                x1, y1c, z1 = x2, y2c, z2
-                x2, y2c, z2 = (x2 + x3) * half, (y2c + y3c) * half, (z2 + z3) * half
                 for c in range(n_ch):
                     if modes[c] == NEAREST:
                         qc[c, 1] = qc[c, 2]
@@ -276,8 +274,6 @@ def _k4a_quads(
                         qc[c, 1] = qc[c, 2]
                         qc[c, 2] = math.floor((qc[c, 2] + qc[c, 3]) / 2)
             else:  # BL <- BR, then BR <- mid(TR, BR)
-                x3, y3c, z3 = x2, y2c, z2
-                x2, y2c, z2 = (x1 + x2) * half, (y1c + y2c) * half, (z1 + z2) * half
                 for c in range(n_ch):
                     if modes[c] == NEAREST:
                         qc[c, 3] = qc[c, 2]
@@ -285,15 +281,10 @@ def _k4a_quads(
                     else:
                         qc[c, 3] = qc[c, 2]
                         qc[c, 2] = math.floor((qc[c, 1] + qc[c, 2]) / 2)
-        zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
-        zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
-        if zmax - zmin > _RATIO * zmin:
-            continue
-        fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
-        fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), float(width))
-        fy0 = max(float(np.ceil(_fmin(_fmin(y0c, y1c), _fmin(y2c, y3c)))), float(y0))
-        fy1 = min(float(np.ceil(_fmax(_fmax(y0c, y1c), _fmax(y2c, y3c)))), float(y1))
-        if fx0 >= fx1 or fy0 >= fy1:
+        drawn, fx0, fx1, fy0, fy1 = _quad_box(
+            x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
+        )
+        if not drawn:
             continue
         for y in range(np.int64(fy0), np.int64(fy1)):
             py = F32(y)
@@ -343,6 +334,45 @@ def _fmax(a: np.float32, b: np.float32) -> np.float32:
     return b if b > a else a
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _substitute(
+    k0: bool, k1: bool, k2: bool,
+    x0: np.float32, y0: np.float32, z0: np.float32, x1: np.float32, y1: np.float32, z1: np.float32,
+    x2: np.float32, y2: np.float32, z2: np.float32, x3: np.float32, y3: np.float32, z3: np.float32,
+) -> tuple[np.float32, np.float32, np.float32, np.float32, np.float32, np.float32,
+           np.float32, np.float32, np.float32, np.float32, np.float32, np.float32]:  # fmt: skip
+    """The SDK's midpoint substitutes of a quad with one invalid corner (k0..k2 valid flags; else BL is the one)."""
+    half = F32(0.5)
+    if not k0:  # TL <- mid(TR, BL)
+        x0, y0, z0 = (x1 + x3) * half, (y1 + y3) * half, (z1 + z3) * half
+    elif not k2:  # BR <- mid(TR, BL)
+        x2, y2, z2 = (x1 + x3) * half, (y1 + y3) * half, (z1 + z3) * half
+    elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
+        x1, y1, z1 = x2, y2, z2
+        x2, y2, z2 = (x2 + x3) * half, (y2 + y3) * half, (z2 + z3) * half
+    else:  # BL <- BR, then BR <- mid(TR, BR)
+        x3, y3, z3 = x2, y2, z2
+        x2, y2, z2 = (x1 + x2) * half, (y1 + y2) * half, (z1 + z2) * half
+    return x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_box(
+    x0: np.float32, y0: np.float32, z0: np.float32, x1: np.float32, y1: np.float32, z1: np.float32,
+    x2: np.float32, y2: np.float32, z2: np.float32, x3: np.float32, y3: np.float32, z3: np.float32,
+    width: float, row0: float, row1: float,
+) -> tuple[bool, float, float, float, float]:  # fmt: skip
+    """(drawn, fx0, fx1, fy0, fy1): the SDK's depth-range test and the quad's pixel box clipped to [0, width) x [row0, row1)."""
+    zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
+    zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
+    fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
+    fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), width)
+    fy0 = max(float(np.ceil(_fmin(_fmin(y0, y1), _fmin(y2, y3)))), row0)
+    fy1 = min(float(np.ceil(_fmax(_fmax(y0, y1), _fmax(y2, y3)))), row1)
+    drawn = not (zmax - zmin > _RATIO * zmin) and fx0 < fx1 and fy0 < fy1
+    return drawn, fx0, fx1, fy0, fy1
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _k4a_quads_z(
     u: np.ndarray,
@@ -383,25 +413,11 @@ def _k4a_quads_z(
         x2, y2c, z2 = u[j, i], v[j, i], z[j, i]
         x3, y3c, z3 = u[j, i - 1], v[j, i - 1], z[j, i - 1]
         if n_ok == 3:
-            if not k0:  # TL <- mid(TR, BL)
-                x0, y0c, z0 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
-            elif not k2:  # BR <- mid(TR, BL)
-                x2, y2c, z2 = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
-            elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
-                x1, y1c, z1 = x2, y2c, z2
-                x2, y2c, z2 = (x2 + x3) * half, (y2c + y3c) * half, (z2 + z3) * half
-            else:  # BL <- BR, then BR <- mid(TR, BR)
-                x3, y3c, z3 = x2, y2c, z2
-                x2, y2c, z2 = (x1 + x2) * half, (y1c + y2c) * half, (z1 + z2) * half
-        zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
-        zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
-        if zmax - zmin > _RATIO * zmin:
-            continue
-        fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
-        fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), fw)
-        fy0 = max(float(np.ceil(_fmin(_fmin(y0c, y1c), _fmin(y2c, y3c)))), fy_lo)
-        fy1 = min(float(np.ceil(_fmax(_fmax(y0c, y1c), _fmax(y2c, y3c)))), fy_hi)
-        if fx0 >= fx1 or fy0 >= fy1:
+            x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = _substitute(
+                k0, k1, k2, x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3
+            )
+        drawn, fx0, fx1, fy0, fy1 = _quad_box(x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, fw, fy_lo, fy_hi)
+        if not drawn:
             continue
         ix0 = np.int64(fx0)
         ix1 = np.int64(fx1)

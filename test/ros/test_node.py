@@ -345,3 +345,35 @@ def test_use_rgb_timestamp(ros_env: dict[str, str], ros_node: Any, tmp_path: Pat
     assert outputs, (tmp_path / 'node.log').read_text()
     assert _stamp(outputs[0]) == rgb_stamp_ns
     assert outputs[0].header.frame_id == 'rgb_optical_frame'
+
+
+def test_an_image_before_its_first_camera_info_waits_for_it(
+    ros_env: dict[str, str], ros_node: Any, tmp_path: Path
+) -> None:
+    """
+    A driver may publish the image before its camera_info: the first frame waits for it (it was dropped).
+
+    Without any camera_info the frame is still dropped (counted as no_camera_info) once the grace has passed.
+    """
+    depth, infos, (pub_depth, pub_di, pub_ri), outputs = _hand_rig(ros_node)
+    diag = _watch_diagnostics(ros_node)
+    node_args = ['--params-file', str(config_path('synthetic.yaml')), '-p', 'diagnostics_period:=0.2']
+    with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):
+        assert spin_until(ros_node, lambda: ros_node.count_subscribers('depth/image_rect') > 0, STARTUP_S)
+        pubs = (pub_depth, pub_di, pub_ri)
+        assert spin_until(ros_node, lambda: all(p.get_subscription_count() > 0 for p in pubs), 30.0)
+        assert spin_until(ros_node, lambda: ros_node.count_publishers('depth_registered/image_rect') > 0, 30.0)
+        spin_until(ros_node, lambda: False, 1.0)  # the node's output matched with our subscription
+        pub_depth.publish(_depth_msg(30_000_000_000, depth))  # never a camera_info for this one
+        assert spin_until(ros_node, lambda: int(diag.get('dropped.no_camera_info', 0)) >= 1, 10.0), diag
+        assert not outputs
+        stamp_ns = 31_000_000_000
+        msg = _depth_msg(stamp_ns, depth)
+        pub_depth.publish(msg)
+        spin_until(ros_node, lambda: False, 0.1)
+        for info in infos:
+            info.header.stamp = msg.header.stamp
+        pub_di.publish(infos[0])
+        pub_ri.publish(infos[1])
+        assert spin_until(ros_node, lambda: bool(outputs), 10.0), (tmp_path / 'node.log').read_text()[-2000:]
+    assert [_stamp(m) for m in outputs] == [stamp_ns]

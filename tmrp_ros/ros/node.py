@@ -11,7 +11,7 @@ RGB camera_info with ``use_rgb_timestamp``). Status on ``/diagnostics``.
 
 Threading: the executor thread only caches camera_infos and matches channels to depth by exact stamp; a worker
 thread registers, with a latest-frame-wins hand-off (a frame still waiting when a newer one is complete is dropped
-and counted). The configured method's kernels are compiled (or loaded from numba's cache) and warmed before anything
+and counted); a frame that comes before the first camera_infos waits up to half a second for them. The configured method's kernels are compiled (or loaded from numba's cache) and warmed before anything
 is subscribed, with progress lines; another method set at runtime compiles on a thread of its own while the previous
 one keeps serving. Bad input drops that frame with a warning throttled per reason and a counter; the node keeps
 running. With no input for a few seconds it warns, naming each topic it waits on and what each has received.
@@ -29,7 +29,6 @@ from typing import TYPE_CHECKING, Any
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from rclpy.qos_overriding_options import QoSOverridingOptions
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
@@ -41,7 +40,7 @@ from tmrp_ros.process.threads import concurrent_launches_safe, configure_threadi
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.compressed import message_to_array
 from tmrp_ros.ros.executable import spin_node, usage, wants_help
-from tmrp_ros.ros.outputs import Outputs
+from tmrp_ros.ros.outputs import Outputs, qos_from_name
 from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, build_extrinsic, validate
 
 if TYPE_CHECKING:
@@ -67,24 +66,13 @@ RESTART_ONLY = (
 _WARN_PERIOD_S = 5.0
 #: Seconds without a registered frame after which the node says what it waits for (and again every period).
 WAIT_WARN_S = 5.0
+_INFO_GRACE_S = 0.5  # how long a frame waits for a camera_info that its image overtook
+_DROP_REASONS = ((EncodingError, 'encoding'), (CalibrationError, 'calibration'), (ParameterError, 'parameters'),
+                 (InputError, 'input'))  # fmt: skip
 
 
 def _stamp_ns(stamp: Any) -> int:
     return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
-
-
-def qos_from_name(name: str, depth: int) -> QoSProfile:
-    """sensor_data (best effort, matches every publisher), reliable or best_effort, keep-last ``depth``."""
-    if name == 'sensor_data':
-        profile = QoSProfile(
-            history=qos_profile_sensor_data.history,
-            depth=max(depth, qos_profile_sensor_data.depth),
-            reliability=qos_profile_sensor_data.reliability,
-            durability=qos_profile_sensor_data.durability,
-        )
-        return profile
-    reliability = ReliabilityPolicy.RELIABLE if name == 'reliable' else ReliabilityPolicy.BEST_EFFORT
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
 
 
 class _Frame:
@@ -326,6 +314,7 @@ class RegisterNode(Node):
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
             self._depth_info = msg
+            self._wake.notify_all()  # a worker waiting for the first camera_info
 
     def _on_rgb_info(self, msg: CameraInfo) -> None:
         with self._lock:
@@ -334,6 +323,7 @@ class RegisterNode(Node):
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
             self._rgb_info = msg
+            self._wake.notify_all()
 
     def _on_depth(self, msg: Image) -> None:
         with self._lock:
@@ -396,6 +386,11 @@ class RegisterNode(Node):
                     self._settings = self._pending_settings
                     self._pending_settings = None
                     self._reg_key = None  # options may have changed: rebuild on this frame
+                # a driver may publish the image before its camera_info (separate topics, any order): the first
+                # frame waits a moment for it, unless a newer frame comes
+                deadline = time.monotonic() + _INFO_GRACE_S
+                while self._infos_missing() and self._slot is None and not self._stop and time.monotonic() < deadline:
+                    self._wake.wait(0.02)
                 depth_info = self._depth_info
                 rgb_info = self._rgb_info
                 generation = self._info_generation
@@ -405,20 +400,15 @@ class RegisterNode(Node):
             try:
                 self._process(frame, depth_info, rgb_info, generation, settings)
             except TmrpError as err:
-                reason = (
-                    'encoding'
-                    if isinstance(err, EncodingError)
-                    else 'calibration'
-                    if isinstance(err, CalibrationError)
-                    else 'parameters'
-                    if isinstance(err, ParameterError)
-                    else 'input'
-                    if isinstance(err, InputError)
-                    else 'error'
-                )
-                self._drop(reason, str(err))
+                self._drop(next((r for t, r in _DROP_REASONS if isinstance(err, t)), 'error'), str(err))
             except Exception as err:
                 self._drop('internal', f'{type(err).__name__}: {err}')
+
+    def _infos_missing(self) -> bool:
+        """Whether a camera_info the settings need has not come yet (call with the lock held)."""
+        s = self._settings
+        need_depth = self._depth_info is None and s.depth_calibration is None
+        return need_depth or (self._rgb_info is None and s.rgb_calibration is None)
 
     def _drop(self, reason: str, text: str) -> None:
         """Count a dropped frame; warn at most once per _WARN_PERIOD_S for each reason (rclpy throttles per call site)."""

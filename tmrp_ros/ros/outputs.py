@@ -14,6 +14,7 @@ import array
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, CompressedImage, Image, PointCloud2, PointField
 
 from tmrp_ros.ros import msgconv
@@ -23,12 +24,25 @@ from tmrp_ros.ros.points import POINT_FIELDS, PointCloudBuilder
 if TYPE_CHECKING:
     from numpy.typing import NDArray
     from rclpy.node import Node
-    from rclpy.qos import QoSProfile
 
     from tmrp_ros.core import CameraModel, RegistrationResult
     from tmrp_ros.ros.params import Settings
 
-__all__ = ['Outputs']
+__all__ = ['Outputs', 'qos_from_name']
+
+
+def qos_from_name(name: str, depth: int) -> QoSProfile:
+    """sensor_data (best effort, matches every publisher), reliable or best_effort, keep-last ``depth``."""
+    if name == 'sensor_data':
+        profile = QoSProfile(
+            history=qos_profile_sensor_data.history,
+            depth=max(depth, qos_profile_sensor_data.depth),
+            reliability=qos_profile_sensor_data.reliability,
+            durability=qos_profile_sensor_data.durability,
+        )
+        return profile
+    reliability = ReliabilityPolicy.RELIABLE if name == 'reliable' else ReliabilityPolicy.BEST_EFFORT
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth, reliability=reliability)
 
 
 def _bytes(data: Any) -> array.array[int]:

@@ -7,6 +7,9 @@ data/output_digests.json holds SHA-256 digests (dtype, shape, bytes) of the outp
 restructure (commit 1ab2328), for the bench scene #1 (320x288 -> 2560x1440, distorted) and a small 200x150 ->
 640x480 pair: zbuffer (guard on and off), tmrp (filters min, max, none), splat and k4a, uint16 and float32 depth,
 with no channel, IR, and IR + nearest labels (zbuffer without edge completion: the mesh). A change of any kernel's arithmetic or order fails it.
+The zbuffer's linear channels were re-recorded when they moved to float32 c/Z planes (each within 2.2e-7 relative of
+the float64 evaluation before; a uint16 IR image differs in at most 25 of 3.7 M pixels, by 1); their depth and
+labels kept their digests.
 """
 
 from __future__ import annotations

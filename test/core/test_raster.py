@@ -82,14 +82,17 @@ def _with_channels(
 @pytest.mark.parametrize('seed', range(4))
 @pytest.mark.parametrize('pitch', [0.7, 3.0, 13.0])
 @pytest.mark.parametrize('ratio', [0.05, np.inf])
-def test_deferred_channels_equal_the_per_triangle_channel_path(seed: int, pitch: float, ratio: float) -> None:
+@pytest.mark.parametrize('size', [(40, 64), (10, 12)])
+def test_block_pass_channels_equal_the_per_triangle_channel_path(
+    seed: int, pitch: float, ratio: float, size: tuple[int, int]
+) -> None:
     """
-    raster_zbuffer_channels (surfaces first, each channel once per pixel from its winning triangle) gives the bits of
-    raster_zbuffer's per-triangle channel path: linear and nearest channels, ties, steep triangles (ratio inf with
-    depths that vary a lot), cells larger than the cell pass, invalid corners, the border.
+    raster_zbuffer_channels (linear channels' c/Z planes in the block pass) gives the bits of raster_zbuffer's
+    per-triangle channel path: ties, steep triangles (ratio inf with depths that vary a lot), cells larger than the
+    block pass, invalid corners, the border, a target narrower than the lanes (cell by cell).
     """
     rng = np.random.default_rng(100 + seed)
-    height, width = 40, 64
+    height, width = size
     hs, ws = int(height / pitch) + 3, int(width / pitch) + 3
     jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
     u = ii * pitch - 2.0 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
@@ -100,13 +103,14 @@ def test_deferred_channels_equal_the_per_triangle_channel_path(seed: int, pitch:
     z[rng.random((hs, ws)) < 0.1] = 1.0  # equal depths: ties between overlapping triangles
     u[rng.random((hs, ws)) < 0.08] = np.nan
     v[np.isnan(u)] = np.nan
-    vals = rng.random((3, hs, ws)).astype(np.float32) * 1000
-    nearest = np.array([False, True, False])
+    vals = rng.random((2, hs, ws)).astype(np.float32) * 1000
+    vals[1] -= 500.0  # signed values: the c/Z plane crosses zero
+    nearest = np.array([False, False])
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)
     got_depth, got = _with_channels(
         zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio
     )
-    assert np.isfinite(want).mean() > 0.4
+    assert np.isfinite(want).mean() > (0.4 if width > 16 else 0.1)  # a 12-wide target: few, large cells
     np.testing.assert_array_equal(got_depth, want_depth)
     np.testing.assert_array_equal(got, want)  # NaN where empty, on both
 

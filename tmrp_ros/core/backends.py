@@ -261,11 +261,10 @@ class ZbufferBackend(_BandBackend):
         out_m: NDArray[np.float32],
     ) -> None:
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-        # linear channels: the deferred kernel (each channel once per pixel, from the triangle that won it), the same
-        # bits as raster_zbuffer's per-triangle channel path at 0.8x its time; with a nearest channel the deferred
-        # pick costs as much as it saves (measured 1.02-1.04x), so raster_zbuffer draws it (kernels.zbuffer_channels)
-        deferred = bool(names) and not nearest.any()
-        kernel = zbuffer_channels.raster_zbuffer_channels if deferred else zbuffer.raster_zbuffer
+        # linear channels: their c/Z planes in the block pass's lanes (kernels.zbuffer_channels), the same bits as
+        # raster_zbuffer's per-triangle channel path, which draws sets with a nearest channel
+        linear_only = bool(names) and not nearest.any()
+        kernel = zbuffer_channels.raster_zbuffer_channels if linear_only else zbuffer.raster_zbuffer
         kernel(
             self.u,
             self.v,

@@ -213,12 +213,11 @@ def _finish_rows(
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]
                 out_m[uy, ux] = one / iz if iz > 0.0 else np.float32(math.nan)
-        if n_ch > 0:
+        for c in range(n_ch):  # a plane at a time, as selects: the loop vectorizes
+            uc = np.uint64(c)
             for x in range(width):
                 ux = np.uint64(x)
-                if izbuf[ur, ux] <= 0.0:
-                    for c in range(n_ch):
-                        chan_out[c, uy, ux] = math.nan
+                chan_out[uc, uy, ux] = np.float32(math.nan) if izbuf[ur, ux] <= 0.0 else chan_out[uc, uy, ux]
         for x in range(width):  # cleared for the thread's next band while the row is in cache
             izbuf[ur, np.uint64(x)] = 0.0
 

@@ -8,9 +8,10 @@ cells of a block of source cells together, one per vector lane (the block pass, 
 each cell's triangles together in fixed-width vector passes; a cell the block pass does not take (steep, taller or
 wider than it) goes through the cell pass or triangle by triangle (:func:`.zbuffer_cell._cell_general`), and with
 channels every cell does (its per-triangle channel path, which the backend runs for sets with a nearest channel and
-the tests hold :mod:`.zbuffer_channels` to); all paths give the same bits. Linear channels go to
-:func:`.zbuffer_channels.raster_zbuffer_channels`: the surfaces as here, then each channel once per pixel. Mesh, edge
-and band conventions: :mod:`._edges`.
+the tests hold :mod:`.zbuffer_channels` to); all paths give the same bits. A linear channel is drawn as its c/Z plane
+and divided by 1/Z per band (:func:`.zbuffer_cell.divide_linear`). Sets of linear channels go to
+:func:`.zbuffer_channels.raster_zbuffer_channels`: their c/Z planes in the block pass's lanes. Mesh, edge and band
+conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from numba import njit, prange
 from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels.footprints import _band_footprints
 from tmrp_ros.core.kernels.zbuffer_block import BLOCK_SCRATCH_ROWS, FAST_ROWS, _draw_block
-from tmrp_ros.core.kernels.zbuffer_cell import _SLOT, CELL_LANES, CELL_ROWS, _cell_general
+from tmrp_ros.core.kernels.zbuffer_cell import _SLOT, CELL_LANES, CELL_ROWS, _cell_general, divide_linear
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -69,7 +70,7 @@ def raster_zbuffer(
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
-        coef = np.empty((n_ch, 3))
+        coef = np.empty((n_ch, 6))
         t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
         rb = np.empty(8 * CELL_ROWS, np.float32)
@@ -89,7 +90,8 @@ def raster_zbuffer(
                     continue
                 for i in range(i0, i1):
                     _cell_general(
-                        u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out
+                        u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out, 0
                     )
+        divide_linear(izbuf, y0, y1, nearest, chan_out, 0, chan_out)
         _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
         _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)

@@ -446,7 +446,7 @@ def _draw_block(
             continue
         if kind == 2.0:
             _cell_general(
-                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out
+                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out, 0
             )
             continue
         fxw = bs[(_CELL + 3) * BLOCK + c]

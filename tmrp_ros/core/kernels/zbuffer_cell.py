@@ -114,15 +114,17 @@ def _draw_z(
     nearest: np.ndarray,
     coef: np.ndarray,
     chan_out: np.ndarray,
+    chan_row0: int,
 ) -> None:
     """
     Draw one triangle (vertex flat indices ia, ib, ic) into the band's 1/Z buffer and the channel planes.
 
-    izbuf row 0 is target row y0; chan_out is indexed by target rows. 1/Z is affine in the image
-    (perspective-correct depth), and so is c/Z for every channel c, so a linear channel costs one multiply-add per
-    written pixel: c = (c/Z) / (1/Z). A nearest channel takes the value of the vertex with the largest
-    perspective-correct weight. Strict test on the float32 1/Z (see STEEP_RATIO; nearer wins, first writer wins
-    ties), closed edges.
+    izbuf row 0 is target row y0, chan_out row 0 target row chan_row0 (0: a whole plane; y0: a band's). 1/Z is affine in the image
+    (perspective-correct depth), and so is c/Z for every channel c: a linear channel's plane gets c/Z, evaluated as
+    1/Z is (float32 steps from a split row start, float64 per pixel for a steep triangle), and divide_linear turns
+    it into c = (c/Z) / (1/Z) once the pixel's surface is final. coef (C, 6) float64 is scratch. A nearest channel
+    takes the value of the vertex with the largest perspective-correct weight. Strict test on the float32 1/Z (see
+    STEEP_RATIO; nearer wins, first writer wins ties), closed edges.
     """
     width = izbuf.shape[1]
     x0, x1, ya, yb = _bbox(ax, ay, bx, by, cx, cy, 0, width - 1, y0, y1)
@@ -178,7 +180,7 @@ def _draw_z(
         g0 = g00 + gy * fy
         gr, er = _row_start(g00, gy, gx, fy, x0)
         # unsigned indices: no negative-index wrap-around test, so the span loop vectorizes
-        uy = np.uint64(y)
+        uy = np.uint64(y - chan_row0)
         ur = np.uint64(y - y0)
         if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
@@ -186,12 +188,17 @@ def _draw_z(
                 iz = np.float32(g0 + gx * x) if steep else gr + (er + gx32 * np.float32(x - x0))
                 izbuf[ur, ux] = max(izbuf[ur, ux], iz)
             continue
+        for c in range(n_ch):  # the row's start of each linear channel's c/Z plane, as of the 1/Z plane
+            if not nearest[c]:
+                qr, qe = _row_start(coef[c, 0], coef[c, 1], coef[c, 2], fy, x0)
+                coef[c, 3] = coef[c, 0] + coef[c, 1] * fy
+                coef[c, 4] = qr
+                coef[c, 5] = qe
         for x in range(int(lo), int(hi) + 1):
             ux = np.uint64(x)
             iz = np.float32(g0 + gx * x) if steep else gr + (er + gx32 * np.float32(x - x0))
             if iz > izbuf[ur, ux]:
                 izbuf[ur, ux] = iz
-                inv = 1.0 / (g0 + gx * x)
                 fx = float(x)
                 pick = 0
                 if any_nearest:
@@ -202,16 +209,46 @@ def _draw_z(
                 for c in range(n_ch):
                     if nearest[c]:
                         chan_out[c, uy, ux] = coef[c, pick]
-                    else:
-                        chan_out[c, uy, ux] = (coef[c, 0] + coef[c, 1] * fy + coef[c, 2] * fx) * inv
+                    else:  # c/Z, as 1/Z: divide_linear makes it c once the pixel's surface is known
+                        q = coef[c, 3] + coef[c, 2] * x
+                        step = np.float32(coef[c, 2]) * np.float32(x - x0)
+                        chan_out[c, uy, ux] = (
+                            np.float32(q) if steep else np.float32(coef[c, 4]) + (np.float32(coef[c, 5]) + step)
+                        )
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def divide_linear(
+    izbuf: np.ndarray, y0: int, y1: int, nearest: np.ndarray, src: np.ndarray, src_row0: int, chan_out: np.ndarray
+) -> None:
+    """
+    A band's linear channels from c/Z to c: c = (c/Z) / (1/Z) of the surface that won each pixel, in float32.
+
+    The z-buffer's paths write every linear channel as its c/Z plane (affine in the image, as 1/Z, with the same
+    float32 row steps), so the drawing passes carry one more plane and the division happens once per pixel, here,
+    while the band's 1/Z rows (izbuf row 0 = target row y0) are in cache. src holds the c/Z planes (row 0 = target
+    row src_row0: chan_out itself with 0, or a band's scratch with y0); chan_out (C, H, W) gets c, NaN where no
+    surface was drawn. Nearest channels are left as they are. Call before _finish_rows, which clears izbuf.
+    """
+    width = izbuf.shape[1]
+    nan = np.float32(math.nan)
+    for c in range(chan_out.shape[0]):
+        if nearest[c]:
+            continue
+        uc = np.uint64(c)
+        for y in range(y0, y1 + 1):
+            uy = np.uint64(y)
+            us = np.uint64(y - src_row0)
+            ur = np.uint64(y - y0)
+            for x in range(width):
+                ux = np.uint64(x)
+                iz = izbuf[ur, ux]
+                chan_out[uc, uy, ux] = src[uc, us, ux] / iz if iz > 0.0 else nan
 
 
 #: The depth-only z-buffer draws a cell's one or two triangles together, CELL_ROWS target rows by CELL_LANES columns
 #: at most (a 2x2 source cell covers ~6 x 6 target pixels at the paper's sizes; larger cells take the per-triangle
 #: path). The row bounds of all rows are computed at once and each row is one fixed-width, branch-free vector pass.
-CELL_LANES = 16
-
-
 CELL_LANES = 16
 CELL_ROWS = 16
 
@@ -428,6 +465,7 @@ def _cell_general(
     rb: np.ndarray,
     izbuf: np.ndarray,
     chan_out: np.ndarray,
+    chan_row0: int,
 ) -> None:
     """
     Draw source cell (i, j) into the band y0..y1 one cell at a time: the cell pass, or triangle by triangle.
@@ -477,5 +515,5 @@ def _cell_general(
             u[ja, ia], v[ja, ia], z[ja, ia], ja * ws + ia,
             u[jb, ib], v[jb, ib], z[jb, ib], jb * ws + ib,
             u[jc, ic], v[jc, ic], z[jc, ic], jc * ws + ic,
-            y0, y1, izbuf, vals, nearest, coef, chan_out,
+            y0, y1, izbuf, vals, nearest, coef, chan_out, chan_row0,
         )  # fmt: skip

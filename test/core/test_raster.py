@@ -103,9 +103,9 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     z[rng.random((hs, ws)) < 0.1] = 1.0  # equal depths: ties between overlapping triangles
     u[rng.random((hs, ws)) < 0.08] = np.nan
     v[np.isnan(u)] = np.nan
-    vals = rng.random((2, hs, ws)).astype(np.float32) * 1000
+    vals = rng.random((4, hs, ws)).astype(np.float32) * 1000
     vals[1] -= 500.0  # signed values: the c/Z plane crosses zero
-    nearest = np.array([False, False])
+    nearest = np.array([False, False, True, False] if seed % 2 else [False, True, False, True])
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)
     got_depth, got = _with_channels(
         zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio

@@ -261,10 +261,9 @@ class ZbufferBackend(_BandBackend):
         out_m: NDArray[np.float32],
     ) -> None:
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-        # linear channels: their c/Z planes in the block pass's lanes (kernels.zbuffer_channels), the same bits as
-        # raster_zbuffer's per-triangle channel path, which draws sets with a nearest channel
-        linear_only = bool(names) and not nearest.any()
-        kernel = zbuffer_channels.raster_zbuffer_channels if linear_only else zbuffer.raster_zbuffer
+        # channels: drawn in the block pass's lanes (kernels.zbuffer_channels: linear ones as c/Z planes, nearest
+        # ones by the vertex weights), the same bits as raster_zbuffer's per-triangle channel path
+        kernel = zbuffer_channels.raster_zbuffer_channels if names else zbuffer.raster_zbuffer
         kernel(
             self.u,
             self.v,

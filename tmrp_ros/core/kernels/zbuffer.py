@@ -7,10 +7,10 @@ Perspective-correct: 1/Z (and channel/Z) are planes in the target image. Depth o
 cells of a block of source cells together, one per vector lane (the block pass, :mod:`.zbuffer_block`), and draws
 each cell's triangles together in fixed-width vector passes; a cell the block pass does not take (steep, taller or
 wider than it) goes through the cell pass or triangle by triangle (:func:`.zbuffer_cell._cell_general`), and with
-channels every cell does (its per-triangle channel path, which the backend runs for sets with a nearest channel and
-the tests hold :mod:`.zbuffer_channels` to); all paths give the same bits. A linear channel is drawn as its c/Z plane
-and divided by 1/Z per band (:func:`.zbuffer_cell.divide_linear`). Sets of linear channels go to
-:func:`.zbuffer_channels.raster_zbuffer_channels`: their c/Z planes in the block pass's lanes. Mesh, edge and band
+channels every cell does (its per-triangle channel path, the reference the tests hold :mod:`.zbuffer_channels` to);
+all paths give the same bits. A linear channel is drawn as its c/Z plane and divided by 1/Z per band
+(:func:`.zbuffer_cell.divide_linear`). The backend sends every set of channels to
+:func:`.zbuffer_channels.raster_zbuffer_channels`, which draws them in the block pass's lanes. Mesh, edge and band
 conventions: :mod:`._edges`.
 """
 

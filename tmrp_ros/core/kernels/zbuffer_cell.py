@@ -228,18 +228,22 @@ def divide_linear(
     float32 row steps), so the drawing passes carry one more plane and the division happens once per pixel, here,
     while the band's 1/Z rows (izbuf row 0 = target row y0) are in cache. src holds the c/Z planes (row 0 = target
     row src_row0: chan_out itself with 0, or a band's scratch with y0); chan_out (C, H, W) gets c, NaN where no
-    surface was drawn. Nearest channels are left as they are. Call before _finish_rows, which clears izbuf.
+    surface was drawn. Nearest channels hold their values: copied (NaN where empty). Call before _finish_rows, which
+    clears izbuf.
     """
     width = izbuf.shape[1]
     nan = np.float32(math.nan)
     for c in range(chan_out.shape[0]):
-        if nearest[c]:
-            continue
         uc = np.uint64(c)
         for y in range(y0, y1 + 1):
             uy = np.uint64(y)
             us = np.uint64(y - src_row0)
             ur = np.uint64(y - y0)
+            if nearest[c]:
+                for x in range(width):
+                    ux = np.uint64(x)
+                    chan_out[uc, uy, ux] = src[uc, us, ux] if izbuf[ur, ux] > 0.0 else nan
+                continue
             for x in range(width):
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]

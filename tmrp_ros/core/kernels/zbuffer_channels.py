@@ -1,16 +1,17 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
 """
-The z-buffer with linear channels in the block pass: each channel's c/Z plane drawn beside 1/Z, in vector lanes.
+The z-buffer with channels in the block pass: each channel drawn beside 1/Z, in vector lanes.
 
 A linear channel c is perspective-correct as c = (c/Z) / (1/Z), and c/Z is a plane in the image as 1/Z is. So
 raster_zbuffer_channels draws, with the depth-only kernel's block pass (:mod:`.zbuffer_block`: a block's cells set
 up together, one per lane, each cell's rows in CELL_LANES-wide passes), every channel's c/Z plane too: set up per
 triangle (_block_qplanes), split per row as 1/Z (_block_qrows), and kept per pixel where the pixel's 1/Z test
-passes (a select, no branch). divide_linear then divides once per pixel. The cells the block pass does not take
-go through _cell_general's per-triangle path, which computes c/Z with the same float32 operations; the tests hold
-this kernel to raster_zbuffer's per-triangle channel path bit for bit. Sets with a nearest channel go to
-raster_zbuffer. Conventions: :mod:`._edges`.
+passes (a select, no branch); divide_linear then divides once per pixel. A nearest channel (labels) takes the value
+of the vertex with the largest perspective-correct weight, the weights evaluated in float64 lanes (_block_wrows).
+The cells the block pass does not take go through _cell_linear (a channel cell pass, or _draw_z per triangle,
+which computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
+channel path bit for bit. Conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations
@@ -59,14 +60,17 @@ _EXT_ROWS = _Q + 13
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _block_qplanes(ext: np.ndarray, bs: np.ndarray, vals: np.ndarray, ch: int, j: int, i0: int, n: int) -> None:
-    """
-    Channel ch's c/Z plane (q00, qy, qx) of both triangles of every block lane into ext (see _Q).
+def _block_base(ext: np.ndarray, bs: np.ndarray, n: int) -> None:
+    """The cells' first rows and the triangles' first columns into ext (_Q + 10 ..), beside the channel rows."""
+    for c in range(n):
+        ext[(_Q + 10) * BLOCK + c] = bs[(_CELL + 1) * BLOCK + c]
+        ext[(_Q + 11) * BLOCK + c] = bs[_TRI_A * BLOCK + c]
+        ext[(_Q + 12) * BLOCK + c] = bs[_TRI_B * BLOCK + c]
 
-    From _setup_lanes' extra rows (each triangle's drop and _z_setup's vertex weights and edge functions), as
-    _draw_z's coef: the same expression, so the same bits. A triangle that draws nothing gets a plane nobody reads.
-    Three lane loops of one or two arrays each, so that they vectorize.
-    """
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_corners(ext: np.ndarray, vals: np.ndarray, ch: int, j: int, i0: int, n: int) -> None:
+    """Channel ch's values at the four corners of every block lane's cell into ext (_Q .. _Q + 3)."""
     uj = np.uint64(j)
     uj1 = np.uint64(j + 1)
     for c in range(n):
@@ -75,10 +79,61 @@ def _block_qplanes(ext: np.ndarray, bs: np.ndarray, vals: np.ndarray, ch: int, j
         ext[(_Q + 1) * BLOCK + c] = vals[ch, uj, ui + np.uint64(1)]
         ext[(_Q + 2) * BLOCK + c] = vals[ch, uj1, ui]
         ext[(_Q + 3) * BLOCK + c] = vals[ch, uj1, ui + np.uint64(1)]
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> None:
+    """A nearest channel: both triangles' three vertex values (of _block_corners, in index order) into qrows 0..5."""
     for c in range(n):
-        ext[(_Q + 10) * BLOCK + c] = bs[(_CELL + 1) * BLOCK + c]
-        ext[(_Q + 11) * BLOCK + c] = bs[_TRI_A * BLOCK + c]
-        ext[(_Q + 12) * BLOCK + c] = bs[_TRI_B * BLOCK + c]
+        v0 = ext[_Q * BLOCK + c]
+        v1 = ext[(_Q + 1) * BLOCK + c]
+        v2 = ext[(_Q + 2) * BLOCK + c]
+        v3 = ext[(_Q + 3) * BLOCK + c]
+        va, vb, vc = _pick(np.int64(ext[c]), v0, v1, v2, v3)
+        qrows[c] = np.float32(va)
+        qrows[BLOCK + c] = np.float32(vb)
+        qrows[2 * BLOCK + c] = np.float32(vc)
+        va, vb, vc = _pick(np.int64(ext[_EXT * BLOCK + c]), v0, v1, v2, v3)
+        qrows[3 * BLOCK + c] = np.float32(va)
+        qrows[4 * BLOCK + c] = np.float32(vb)
+        qrows[5 * BLOCK + c] = np.float32(vc)
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_wrows(ext: np.ndarray, n_rows: int, n: int, wrows: np.ndarray) -> None:
+    """
+    For nearest channels: rows 0..n_rows-1 of both triangles' vertex weights' edge functions at x = 0.
+
+    Into wrows (6 * FAST_ROWS * BLOCK,) float64 at (FAST_ROWS * k + r) * BLOCK + lane: e0c + e0y * y, e1c + ..,
+    e2c + .. of a (k = 0, 1, 2), then of b: what _draw_z's weights add e_x * x to (the same order, so the same bits).
+    """
+    for r in range(n_rows):
+        for c in range(n):
+            at = np.uint64(r * BLOCK) + np.uint64(c)
+            fy = ext[(_Q + 10) * BLOCK + c] + float(r)
+            wrows[at] = ext[4 * BLOCK + c] + ext[7 * BLOCK + c] * fy
+            wrows[at + np.uint64(FAST_ROWS * BLOCK)] = ext[5 * BLOCK + c] + ext[8 * BLOCK + c] * fy
+            wrows[at + np.uint64(2 * FAST_ROWS * BLOCK)] = ext[6 * BLOCK + c] + ext[9 * BLOCK + c] * fy
+            wrows[at + np.uint64(3 * FAST_ROWS * BLOCK)] = (
+                ext[(_EXT + 4) * BLOCK + c] + ext[(_EXT + 7) * BLOCK + c] * fy
+            )
+            wrows[at + np.uint64(4 * FAST_ROWS * BLOCK)] = (
+                ext[(_EXT + 5) * BLOCK + c] + ext[(_EXT + 8) * BLOCK + c] * fy
+            )
+            wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)] = (
+                ext[(_EXT + 6) * BLOCK + c] + ext[(_EXT + 9) * BLOCK + c] * fy
+            )
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _block_qplanes(ext: np.ndarray, n: int) -> None:
+    """
+    A linear channel's c/Z plane (q00, qy, qx) of both triangles of every block lane into ext (see _Q).
+
+    From the corner values (_block_corners) and _setup_lanes' extra rows (each triangle's drop and _z_setup's vertex
+    weights and edge functions), as _draw_z's coef: the same expression, so the same bits. A triangle that draws
+    nothing gets a plane nobody reads. Lane loops of one or two arrays each, so that they vectorize.
+    """
     for c in range(n):  # the two triangles written out (a loop over them keeps LLVM from vectorizing this one)
         v0 = ext[_Q * BLOCK + c]
         v1 = ext[(_Q + 1) * BLOCK + c]
@@ -148,8 +203,8 @@ def _block_qrows(ext: np.ndarray, n_rows: int, n: int, qrows: np.ndarray) -> Non
             qrows[at + np.uint64(3 * FAST_ROWS * BLOCK)] = e
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
-def _draw_block_linear(
+@njit(cache=True, nogil=True, inline='always')
+def _block_channels(
     u: np.ndarray,
     v: np.ndarray,
     z: np.ndarray,
@@ -163,6 +218,7 @@ def _draw_block_linear(
     ext: np.ndarray,
     rows: np.ndarray,
     qrows: np.ndarray,
+    wrows: np.ndarray,
     vals: np.ndarray,
     nearest: np.ndarray,
     coef: np.ndarray,
@@ -172,22 +228,36 @@ def _draw_block_linear(
     qc: np.ndarray,
     izbuf: np.ndarray,
     cbuf: np.ndarray,
+    mixed: bool,
 ) -> None:
     """
-    :func:`.zbuffer_block._draw_block` with linear channels: each channel's c/Z kept where a triangle's 1/Z wins.
+    :func:`.zbuffer_block._draw_block` with channels: a channel's c/Z or vertex value kept where 1/Z wins.
 
     Per row of a cell, a pass per channel (before the row's 1/Z is updated: a triangle's c/Z is kept where its
     1/Z beats the pixel's, a at the old value, b at the better of old and a's, so the first writer wins ties as
-    in _draw_z), then the 1/Z pass of _draw_block. qrows (C * _QROWS * BLOCK,) float32 and ext (_EXT_ROWS * BLOCK,)
-    float64 are scratch. The cells the block pass does not take go through _cell_linear.
+    in _draw_z), then the 1/Z pass of _draw_block. A nearest channel (only with mixed, a constant where
+    _draw_block_channels inlines this) takes the value of the vertex with the largest perspective-correct weight,
+    _draw_z's pick in float64 lanes. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
+    are scratch. The cells the block pass does not take go through _cell_linear.
     """
     width = izbuf.shape[1]
     n_ch = vals.shape[0]
     n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext)
     _block_rows(bs, n_rows, n, rows)
+    _block_base(ext, bs, n)
+    any_nearest = False
     for ch in range(n_ch):
-        _block_qplanes(ext, bs, vals, ch, j, i0, n)
-        _block_qrows(ext, n_rows, n, qrows[ch * _QROWS * BLOCK : (ch + 1) * _QROWS * BLOCK])
+        _block_corners(ext, vals, ch, j, i0, n)
+        chan_rows = qrows[ch * _QROWS * BLOCK : (ch + 1) * _QROWS * BLOCK]
+        if mixed and nearest[ch]:
+            _block_qvalues(ext, n, chan_rows)
+            any_nearest = True
+        else:
+            _block_qplanes(ext, n)
+            _block_qrows(ext, n_rows, n, chan_rows)
+    if any_nearest:
+        _block_wrows(ext, n_rows, n, wrows)
+    last_nearest = mixed and nearest[n_ch - 1]
     zero = np.float32(0.0)
     for c in range(n):
         kind = bs[_CELL * BLOCK + c]
@@ -218,6 +288,48 @@ def _draw_block_linear(
             g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
             e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
             for ch in range(n_ch):
+                uch = np.uint64(ch)
+                if mixed and nearest[ch]:
+                    # each triangle's weights' x terms and vertex factors (_draw_z's pa, pb, pc)
+                    wx1a, wx1b, wx1c = ext[10 * BLOCK + c], ext[11 * BLOCK + c], ext[12 * BLOCK + c]
+                    iz1a, iz1b, iz1c = ext[BLOCK + c], ext[2 * BLOCK + c], ext[3 * BLOCK + c]
+                    wx2a, wx2b = ext[(_EXT + 10) * BLOCK + c], ext[(_EXT + 11) * BLOCK + c]
+                    wx2c = ext[(_EXT + 12) * BLOCK + c]
+                    iz2a, iz2b, iz2c = (
+                        ext[(_EXT + 1) * BLOCK + c],
+                        ext[(_EXT + 2) * BLOCK + c],
+                        ext[(_EXT + 3) * BLOCK + c],
+                    )
+                    qv = np.uint64(ch * _QROWS * BLOCK + c)
+                    v1a, v1b, v1c = qrows[qv], qrows[qv + np.uint64(BLOCK)], qrows[qv + np.uint64(2 * BLOCK)]
+                    v2a = qrows[qv + np.uint64(3 * BLOCK)]
+                    v2b = qrows[qv + np.uint64(4 * BLOCK)]
+                    v2c = qrows[qv + np.uint64(5 * BLOCK)]
+                    r1a = wrows[at]
+                    r1b = wrows[at + np.uint64(FAST_ROWS * BLOCK)]
+                    r1c = wrows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
+                    r2a = wrows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
+                    r2b = wrows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
+                    r2c = wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
+                    for k in range(CELL_LANES):
+                        fk = np.float32(k)
+                        p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
+                        p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                        ux = np.uint64(xw + k)
+                        fx = fxw + float(k)
+                        pa = (r1a + wx1a * fx) * iz1a
+                        pb = (r1b + wx1b * fx) * iz1b
+                        pc = (r1c + wx1c * fx) * iz1c
+                        n1 = v1a if (pa >= pb) & (pa >= pc) else (v1b if pb >= pc else v1c)
+                        pa = (r2a + wx2a * fx) * iz2a
+                        pb = (r2b + wx2b * fx) * iz2b
+                        pc = (r2c + wx2c * fx) * iz2c
+                        n2 = v2a if (pa >= pb) & (pa >= pc) else (v2b if pb >= pc else v2c)
+                        old = izbuf[uy, ux]
+                        cur = cbuf[uch, uy, ux]
+                        cur = n1 if p1 > old else cur
+                        cbuf[uch, uy, ux] = n2 if p2 > _fmax(old, p1) else cur
+                    continue
                 qa = np.uint64(ch * _QROWS * BLOCK) + at
                 qg1 = qrows[qa]
                 qe1 = qrows[qa + np.uint64(FAST_ROWS * BLOCK)]
@@ -226,7 +338,6 @@ def _draw_block_linear(
                 qs = np.uint64((ch * _QROWS + 4 * FAST_ROWS) * BLOCK + c)
                 qx1 = qrows[qs]
                 qx2 = qrows[qs + np.uint64(BLOCK)]
-                uch = np.uint64(ch)
                 if ch < n_ch - 1:
                     for k in range(CELL_LANES):
                         fk = np.float32(k)
@@ -249,6 +360,101 @@ def _draw_block_linear(
                     cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
                     cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > best else cur
                     izbuf[uy, ux] = _fmax(best, p2)
+            if last_nearest:  # the row's 1/Z on its own (with a linear last channel, in its pass)
+                for k in range(CELL_LANES):
+                    fk = np.float32(k)
+                    p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
+                    p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                    ux = np.uint64(xw + k)
+                    izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _draw_block_channels(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    n: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    bs: np.ndarray,
+    ext: np.ndarray,
+    rows: np.ndarray,
+    qrows: np.ndarray,
+    wrows: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    coef: np.ndarray,
+    t: np.ndarray,
+    ti: np.ndarray,
+    rb: np.ndarray,
+    qc: np.ndarray,
+    izbuf: np.ndarray,
+    cbuf: np.ndarray,
+    mixed: bool,
+) -> None:
+    """
+    _block_channels, inlined twice: with mixed (a nearest channel in the set) and without.
+
+    Each copy has the test a constant: with the nearest pass present, if unused, a linear set's lanes took 15 % longer.
+    """
+    if mixed:
+        _block_channels(
+            u,
+            v,
+            z,
+            j,
+            i0,
+            n,
+            y0,
+            y1,
+            discontinuity_ratio,
+            bs,
+            ext,
+            rows,
+            qrows,
+            wrows,
+            vals,
+            nearest,
+            coef,
+            t,
+            ti,
+            rb,
+            qc,
+            izbuf,
+            cbuf,
+            True,
+        )
+    else:
+        _block_channels(
+            u,
+            v,
+            z,
+            j,
+            i0,
+            n,
+            y0,
+            y1,
+            discontinuity_ratio,
+            bs,
+            ext,
+            rows,
+            qrows,
+            wrows,
+            vals,
+            nearest,
+            coef,
+            t,
+            ti,
+            rb,
+            qc,
+            izbuf,
+            cbuf,
+            False,
+        )
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -382,7 +588,10 @@ def _cell_linear(
             n_tri += 1
     if n_tri == 0:
         return
-    if width >= CELL_LANES and not any_steep:
+    any_nearest = False
+    for c in range(vals.shape[0]):
+        any_nearest |= nearest[c]
+    if width >= CELL_LANES and not any_steep and not any_nearest:
         cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
         cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
         cya = min(ti[0, 2], ti[n_tri - 1, 2])
@@ -434,6 +643,9 @@ def raster_zbuffer_channels(
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
+    mixed = False
+    for c in range(n_ch):
+        mixed |= nearest[c]
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
     # per thread: the band's c/Z rows of every channel (no clearing: a pixel's winner writes it, divide_linear reads
     # only pixels some surface won)
@@ -453,6 +665,7 @@ def raster_zbuffer_channels(
         ext = np.empty(_EXT_ROWS * BLOCK)
         rows = np.empty(8 * FAST_ROWS * BLOCK, np.float32)
         qrows = np.empty(n_ch * _QROWS * BLOCK, np.float32)
+        wrows = np.empty(6 * FAST_ROWS * BLOCK)
         qc = np.empty((n_ch, 2, 3))
         for j in range(hs - 1):
             for blk in range(lo.shape[1]):
@@ -461,9 +674,9 @@ def raster_zbuffer_channels(
                 i0 = blk * BLOCK
                 i1 = min(ws - 1, (blk + 1) * BLOCK)
                 if width >= CELL_LANES:
-                    _draw_block_linear(
-                        u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, vals,
-                        nearest, coef, t, ti, rb, qc, izbuf, cbuf,
+                    _draw_block_channels(
+                        u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals,
+                        nearest, coef, t, ti, rb, qc, izbuf, cbuf, mixed,
                     )  # fmt: skip
                     continue
                 for i in range(i0, i1):

@@ -359,12 +359,14 @@ def _footprint_row(
     grow: float,
     out_mm: np.ndarray,
     out_m: np.ndarray,
+    wrote: np.ndarray,
 ) -> None:
     """
-    One row x0..x1 of a footprint without channels: _band_footprints' tests as selects (the same values).
+    One row x0..x1 of a footprint: _band_footprints' tests as selects.
 
     A pixel takes the footprint's Z where its 1/Z izp is positive, the pixel is empty or holds a Z with
     Z * izp > grow, and (uint16) the rounded millimetres are in 1..65535; otherwise it keeps its value.
+    wrote[x - x0] (bool) gets which pixels took it (for the channels).
     """
     uy = np.uint64(y)
     if out_mm.shape[0] > 0:
@@ -376,6 +378,7 @@ def _footprint_row(
             r = np.floor(zp * 1000.0 + 0.5)
             write = (izp > 0.0) & ((e == 0) | (float(e) * 0.001 * izp > grow)) & (r >= 1.0) & (r < 65536.0)
             out_mm[uy, ux] = np.uint16(np.int32(r if write else 0.0)) if write else e
+            wrote[np.uint64(x - x0)] = write
     else:
         for x in range(x0, x1 + 1):
             ux = np.uint64(x)
@@ -383,6 +386,7 @@ def _footprint_row(
             e32 = out_m[uy, ux]
             write = (izp > 0.0) & (math.isnan(e32) | (float(e32) * izp > grow))
             out_m[uy, ux] = np.float32(zs if flat else 1.0 / izp) if write else e32
+            wrote[np.uint64(x - x0)] = write
 
 
 @njit(cache=True, nogil=True)
@@ -409,12 +413,12 @@ def _band_footprints(
     edges) takes the footprint's Z (the sample's 1/Z plane, see footprint_quads; the sample's Z itself for a
     fronto-parallel one) and the sample's channel values when it is empty or holds a Z > that Z * (1 + ratio).
     """
-    mm = out_mm.shape[0] > 0
     width = chan_out.shape[2]
     n_ch = vals.shape[0]
     ws = vals.shape[2]
     n = samples.shape[0]
     grow = 1.0 + ratio
+    wrote = np.empty(width + 1, np.bool_)  # which pixels of a footprint's row took its Z (for the channels)
     for q in range(chunk_lo.shape[0]):
         if chunk_hi[q] < y0 or chunk_lo[q] > y1:
             continue
@@ -441,30 +445,18 @@ def _band_footprints(
                 lo, hi = _span(cx, cy, quads[s, 19], quads[s, 20], fy, lo, hi)
                 lo, hi = _span(dx, dy, quads[s, 21], quads[s, 22], fy, lo, hi)
                 izr = izs + gy * (fy - vs) - gx * us
-                if n_ch == 0:  # depth only: the same tests as below as selects, so that the row vectorizes
-                    _footprint_row(y, int(lo), int(hi), flat, zs, izs, izr, gx, grow, out_mm, out_m)
+                if hi < lo:
                     continue
-                for x in range(int(lo), int(hi) + 1):
-                    # in 1/Z: what is there loses when Z_there > Z * grow, i.e. Z_there * izp > grow
-                    izp = izs if flat else izr + gx * float(x)
-                    if not izp > 0.0:
-                        continue
-                    if mm:
-                        e = out_mm[y, x]
-                        if e != 0 and not float(e) * 0.001 * izp > grow:
-                            continue
-                        zp = zs if flat else 1.0 / izp
-                        r = math.floor(zp * 1000.0 + 0.5)
-                        if not (r >= 1.0 and r < 65536.0):
-                            continue
-                        out_mm[y, x] = np.uint16(r)
-                    else:
-                        e32 = out_m[y, x]
-                        if not math.isnan(e32) and not float(e32) * izp > grow:
-                            continue
-                        out_m[y, x] = np.float32(zs if flat else 1.0 / izp)
-                    for c in range(n_ch):
-                        chan_out[c, y, x] = vals[c, sj, si]
+                # the same tests as selects, so that the row vectorizes; with channels it also marks the pixels it
+                # wrote, and each channel takes the sample's value there (a second select pass)
+                _footprint_row(y, int(lo), int(hi), flat, zs, izs, izr, gx, grow, out_mm, out_m, wrote)
+                uy = np.uint64(y)
+                for c in range(n_ch):
+                    uc = np.uint64(c)
+                    value = vals[c, sj, si]
+                    for x in range(int(lo), int(hi) + 1):
+                        ux = np.uint64(x)
+                        chan_out[uc, uy, ux] = value if wrote[np.uint64(x - int(lo))] else chan_out[uc, uy, ux]
 
 
 def corner_ray_planes(source: CameraModel) -> np.ndarray:

@@ -451,6 +451,90 @@ def _triangle_corners(j: int, i: int, drop: int) -> tuple[int, int, int, int, in
     return j + (ca >> 1), i + (ca & 1), j + (cb >> 1), i + (cb & 1), j + (cc >> 1), i + (cc & 1)
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _cell_slots(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i: int,
+    y0: int,
+    y1: int,
+    discontinuity_ratio: float,
+    width: int,
+    t: np.ndarray,
+    ti: np.ndarray,
+    keep_all: bool,
+) -> tuple[int, bool]:
+    """
+    The triangles of source cell (i, j) that pass the guard, into the cell slots: (their count, any steep).
+
+    Each slot's ti[s, 4] is the corner its triangle drops. A triangle that is not steep is set up for the cell pass
+    (_setup_z) and left out when it draws nothing in the band y0..y1, unless keep_all (then every triangle takes
+    _draw_z, which tests that itself).
+    """
+    drops = _cell_drops(u, v, z, j, i, y0, y1)
+    n_tri = 0
+    any_steep = False
+    for drop in drops:
+        if drop < 0:
+            continue
+        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
+        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
+        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
+        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
+        zmin = min(az, bz, cz)
+        zmax = max(az, bz, cz)
+        if zmax - zmin > discontinuity_ratio * zmin:
+            continue
+        steep = _steep(az, bz, cz)
+        any_steep |= steep
+        if keep_all or steep or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
+            ti[n_tri, 4] = drop
+            n_tri += 1
+    return n_tri, any_steep
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _cell_pass_box(ti: np.ndarray, n_tri: int) -> tuple[bool, int, int, int]:
+    """Whether the set-up slots' union fits the cell pass (CELL_ROWS x CELL_LANES), its first column and rows."""
+    cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
+    cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
+    cya = min(ti[0, 2], ti[n_tri - 1, 2])
+    cyb = max(ti[0, 3], ti[n_tri - 1, 3])
+    return cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS, cx0, cya, cyb
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _draw_slots(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i: int,
+    n_tri: int,
+    ti: np.ndarray,
+    y0: int,
+    y1: int,
+    izbuf: np.ndarray,
+    vals: np.ndarray,
+    nearest: np.ndarray,
+    coef: np.ndarray,
+    chan_out: np.ndarray,
+    chan_row0: int,
+) -> None:
+    """Draw the slots' triangles of cell (i, j) one by one with _draw_z (depth and channels)."""
+    ws = u.shape[1]
+    for s in range(n_tri):
+        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
+        _draw_z(
+            u[ja, ia], v[ja, ia], z[ja, ia], ja * ws + ia,
+            u[jb, ib], v[jb, ib], z[jb, ib], jb * ws + ib,
+            u[jc, ic], v[jc, ic], z[jc, ic], jc * ws + ic,
+            y0, y1, izbuf, vals, nearest, coef, chan_out, chan_row0,
+        )  # fmt: skip
+
+
 @njit(cache=True, nogil=True)
 def _cell_general(
     u: np.ndarray,
@@ -477,47 +561,17 @@ def _cell_general(
     The path of cells with channels, and of the cells the block pass (_draw_block) leaves: steep triangles, cells
     taller than FAST_ROWS or wider than the cell pass.
     """
-    ws = u.shape[1]
     width = izbuf.shape[1]
     n_ch = vals.shape[0]
-    drops = _cell_drops(u, v, z, j, i, y0, y1)
-    if drops[0] < 0 and drops[1] < 0:
-        return
-    n_tri = 0
-    any_steep = False
-    for drop in drops:
-        if drop < 0:
-            continue
-        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
-        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
-        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
-        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
-        zmin = min(az, bz, cz)
-        zmax = max(az, bz, cz)
-        if zmax - zmin > discontinuity_ratio * zmin:
-            continue
-        steep = _steep(az, bz, cz)
-        any_steep |= steep
-        # with channels (or a steep triangle) every triangle takes the per-triangle path; depth only, it is set up
-        # for the cell pass (and dropped here when it draws nothing)
-        if n_ch > 0 or steep or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
-            ti[n_tri, 4] = drop
-            n_tri += 1
+    # with channels (or a steep triangle) every triangle takes the per-triangle path; depth only, it is set up for
+    # the cell pass
+    n_tri, any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, width, t, ti, n_ch > 0)
     if n_tri == 0:
         return
     if n_ch == 0 and width >= CELL_LANES and not any_steep:
-        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
-        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
-        cya = min(ti[0, 2], ti[n_tri - 1, 2])
-        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
-        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
+        fits, cx0, cya, cyb = _cell_pass_box(ti, n_tri)
+        if fits:
             _draw_cell_z(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb)
             return
-    for s in range(n_tri):  # channels, or a cell larger than the cell pass: triangle by triangle
-        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
-        _draw_z(
-            u[ja, ia], v[ja, ia], z[ja, ia], ja * ws + ia,
-            u[jb, ib], v[jb, ib], z[jb, ib], jb * ws + ib,
-            u[jc, ic], v[jc, ic], z[jc, ic], jc * ws + ic,
-            y0, y1, izbuf, vals, nearest, coef, chan_out, chan_row0,
-        )  # fmt: skip
+    # channels, or a cell larger than the cell pass: triangle by triangle
+    _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, chan_out, chan_row0)

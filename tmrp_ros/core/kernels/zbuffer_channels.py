@@ -38,12 +38,11 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
     _SLOT,
     CELL_LANES,
     CELL_ROWS,
-    _cell_drops,
+    _cell_pass_box,
     _cell_rows,
-    _draw_z,
+    _cell_slots,
+    _draw_slots,
     _row_start,
-    _setup_z,
-    _steep,
     _triangle_corners,
     _z_setup,
     divide_linear,
@@ -402,59 +401,9 @@ def _draw_block_channels(
     Each copy has the test a constant: with the nearest pass present, if unused, a linear set's lanes took 15 % longer.
     """
     if mixed:
-        _block_channels(
-            u,
-            v,
-            z,
-            j,
-            i0,
-            n,
-            y0,
-            y1,
-            discontinuity_ratio,
-            bs,
-            ext,
-            rows,
-            qrows,
-            wrows,
-            vals,
-            nearest,
-            coef,
-            t,
-            ti,
-            rb,
-            qc,
-            izbuf,
-            cbuf,
-            True,
-        )
+        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf, True)  # fmt: skip
     else:
-        _block_channels(
-            u,
-            v,
-            z,
-            j,
-            i0,
-            n,
-            y0,
-            y1,
-            discontinuity_ratio,
-            bs,
-            ext,
-            rows,
-            qrows,
-            wrows,
-            vals,
-            nearest,
-            coef,
-            t,
-            ti,
-            rb,
-            qc,
-            izbuf,
-            cbuf,
-            False,
-        )
+        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf, False)  # fmt: skip
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -563,52 +512,21 @@ def _cell_linear(
     A cell that fits the cell pass and has no steep triangle goes through _draw_cell_q, any other triangle by
     triangle through _draw_z: the cells the block pass leaves, and every cell of a target narrower than CELL_LANES.
     """
-    ws = u.shape[1]
     width = izbuf.shape[1]
-    drops = _cell_drops(u, v, z, j, i, y0, y1)
-    if drops[0] < 0 and drops[1] < 0:
-        return
-    n_tri = 0
-    any_steep = False
-    for drop in drops:
-        if drop < 0:
-            continue
-        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
-        ax, ay, az = u[ja, ia], v[ja, ia], z[ja, ia]
-        bx, by, bz = u[jb, ib], v[jb, ib], z[jb, ib]
-        cx, cy, cz = u[jc, ic], v[jc, ic], z[jc, ic]
-        zmin = min(az, bz, cz)
-        zmax = max(az, bz, cz)
-        if zmax - zmin > discontinuity_ratio * zmin:
-            continue
-        steep = _steep(az, bz, cz)
-        any_steep |= steep
-        if steep or _setup_z(ax, ay, az, bx, by, bz, cx, cy, cz, width, y0, y1, t, ti, n_tri):
-            ti[n_tri, 4] = drop
-            n_tri += 1
+    n_tri, any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, width, t, ti, False)
     if n_tri == 0:
         return
     any_nearest = False
     for c in range(vals.shape[0]):
         any_nearest |= nearest[c]
     if width >= CELL_LANES and not any_steep and not any_nearest:
-        cx0 = min(ti[0, 0], ti[n_tri - 1, 0])
-        cx1 = max(ti[0, 1], ti[n_tri - 1, 1])
-        cya = min(ti[0, 2], ti[n_tri - 1, 2])
-        cyb = max(ti[0, 3], ti[n_tri - 1, 3])
-        if cx1 - cx0 < CELL_LANES and cyb - cya < CELL_ROWS:
+        fits, cx0, cya, cyb = _cell_pass_box(ti, n_tri)
+        if fits:
             for s in range(n_tri):
                 _q_plane(u, v, z, vals, j, i, ti[s, 4], qc, s)
             _draw_cell_q(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb, qc, cbuf)
             return
-    for s in range(n_tri):
-        ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, ti[s, 4])
-        _draw_z(
-            u[ja, ia], v[ja, ia], z[ja, ia], ja * ws + ia,
-            u[jb, ib], v[jb, ib], z[jb, ib], jb * ws + ib,
-            u[jc, ic], v[jc, ic], z[jc, ic], jc * ws + ic,
-            y0, y1, izbuf, vals, nearest, coef, cbuf, y0,
-        )  # fmt: skip
+    _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, cbuf, y0)
 
 
 @njit(cache=True, nogil=True, parallel=True)

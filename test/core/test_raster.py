@@ -73,9 +73,18 @@ def _with_channels(
     band_rows, threads = band_rows_for(height)
     band_izbuf = np.full((threads, band_rows, width), np.nan, np.float32)
     out = np.empty((height, width), np.float32)
-    chan_out = np.full((vals.shape[0], height, width), 7.0, np.float32)
-    args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, chan_out, np.empty((0, 0), np.uint16), out)
-    kernel(*args, *footprints.NO_FOOTPRINTS)  # type: ignore[operator]
+    n_ch = vals.shape[0]
+    chan_out = np.full((n_ch, height, width), 7.0, np.float32)
+    no_mm = np.empty((0, 0), np.uint16)
+    if kernel is zbuffer.raster_zbuffer:
+        args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, chan_out, no_mm, out)
+        kernel(*args, *footprints.NO_FOOTPRINTS)
+        return out, chan_out
+    band_q = np.full((threads, n_ch, band_rows, width), 7.0, np.float32)  # not cleared: only won pixels are read
+    slots = np.stack([np.full(n_ch, zbuffer_channels.OUT_FLOAT32), np.arange(n_ch)], axis=1)
+    no_ints = (np.empty((0, 0, 0), np.uint16), np.empty((0, 0, 0), np.uint8))
+    args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, band_q, slots, chan_out, *no_ints)
+    zbuffer_channels.raster_zbuffer_channels(*args, no_mm, out, *footprints.NO_FOOTPRINTS)
     return out, chan_out
 
 

@@ -170,6 +170,7 @@ class MeshBackend(Backend):
 #: compiled once for both depth dtypes.
 _NO_MM = np.empty((0, 0), np.uint16)
 _NO_M = np.empty((0, 0), np.float32)
+_NO_NEAREST = np.empty(0, np.bool_)
 
 
 class _BandBackend(MeshBackend, abc.ABC):
@@ -227,6 +228,42 @@ class ZbufferBackend(_BandBackend):
         self._rows = np.empty((3, ws), np.uint8)
         self._quads = np.empty((0, footprints.QUAD_COLS))
 
+    def _set_up_bands(self) -> None:
+        super()._set_up_bands()
+        #: per thread, the band's channel rows (threads, C, band_rows, Wt) float32; made for the first frame with C
+        #: channels (and again when C or the thread count changes)
+        self._band_q = np.empty((self.threads, 0, self.band_rows, self.opts.target.width), np.float32)
+
+    def register(
+        self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
+    ) -> RegistrationResult:
+        """Without channels as every band backend; with them, the kernel writes each channel in its own dtype."""
+        if not chans:
+            return super().register(depth, chans, out)
+        n_valid = self.compute_vertices(depth)
+        target = self.opts.target
+        out_depth = np.empty((target.height, target.width), depth.dtype) if out is None else out
+        names = list(chans)
+        vals = self._channel_stack(chans, names)
+        if self._band_q.shape[1] != len(names):
+            self._band_q = np.empty((self.threads, len(names), self.band_rows, target.width), np.float32)
+        slots, stacks = _channel_outputs([chans[name].dtype for name in names], target.height, target.width)
+        nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
+        mm = depth.dtype == np.uint16
+        out_mm, out_m = (out_depth, _NO_M) if mm else (_NO_MM, out_depth)
+        # drawn in the block pass's lanes (kernels.zbuffer_channels: linear channels as c/Z planes, nearest ones by
+        # the vertex weights), the same bits as raster_zbuffer's per-triangle channel path
+        zbuffer_channels.raster_zbuffer_channels(
+            self.u, self.v, self.z, vals, nearest, self.opts.discontinuity_ratio, self.band_rows, self.threads,
+            self.zbuf, self._band_q, slots, *stacks, out_mm, out_m, *self._footprints(depth),
+        )  # fmt: skip
+        out_chans = {}
+        for c, name in enumerate(names):
+            plane = stacks[int(slots[c, 0])][int(slots[c, 1])]
+            dtype = chans[name].dtype
+            out_chans[name] = plane if plane.dtype == dtype else _finish_channel(plane, dtype)
+        return RegistrationResult(out_depth, out_chans, n_valid)
+
     def _footprints(
         self, depth: NDArray[Any]
     ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
@@ -260,16 +297,13 @@ class ZbufferBackend(_BandBackend):
         out_mm: NDArray[np.uint16],
         out_m: NDArray[np.float32],
     ) -> None:
-        nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-        # channels: drawn in the block pass's lanes (kernels.zbuffer_channels: linear ones as c/Z planes, nearest
-        # ones by the vertex weights), the same bits as raster_zbuffer's per-triangle channel path
-        kernel = zbuffer_channels.raster_zbuffer_channels if names else zbuffer.raster_zbuffer
-        kernel(
+        # depth only: register() takes channels through raster_zbuffer_channels
+        zbuffer.raster_zbuffer(
             self.u,
             self.v,
             self.z,
             vals,
-            nearest,
+            _NO_NEAREST,
             self.opts.discontinuity_ratio,
             self.band_rows,
             self.threads,
@@ -425,6 +459,34 @@ BACKENDS: dict[str, type[Backend]] = {
     'splat': SplatBackend,
     'k4a': K4aBackend,
 }
+
+
+#: The kernel's channel outputs per dtype (zbuffer_channels.OUT_*); any other dtype gets a float32 plane.
+_NATIVE_OUTPUTS: dict[np.dtype[Any], int] = {
+    np.dtype(np.float32): zbuffer_channels.OUT_FLOAT32,
+    np.dtype(np.uint16): zbuffer_channels.OUT_UINT16,
+    np.dtype(np.uint8): zbuffer_channels.OUT_UINT8,
+}
+_STACK_DTYPES = (np.float32, np.uint16, np.uint8)  # in OUT_* order
+
+
+def _channel_outputs(
+    dtypes: list[np.dtype[Any]], height: int, width: int
+) -> tuple[NDArray[np.int64], tuple[NDArray[Any], NDArray[Any], NDArray[Any]]]:
+    """
+    Per channel (kind, index) (C, 2) int64 and the new (n, Ht, Wt) output stacks (float32, uint16, uint8) it indexes.
+
+    A float32, uint16 or uint8 channel is written in its dtype by the kernel; any other takes a float32 plane (then
+    _finish_channel).
+    """
+    slots = np.empty((len(dtypes), 2), np.int64)
+    counts = [0, 0, 0]
+    for c, dtype in enumerate(dtypes):
+        kind = _NATIVE_OUTPUTS.get(np.dtype(dtype), zbuffer_channels.OUT_FLOAT32)
+        slots[c] = kind, counts[kind]
+        counts[kind] += 1
+    stacks = tuple(np.empty((n, height, width), dt) for n, dt in zip(counts, _STACK_DTYPES, strict=True))
+    return slots, stacks  # type: ignore[return-value]
 
 
 def _fill_for(dtype: np.dtype[Any]) -> float:

@@ -183,7 +183,7 @@ def _bound(
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def _finish_rows(
-    izbuf: np.ndarray, y0: int, y1: int, out_mm: np.ndarray, out_m: np.ndarray, chan_out: np.ndarray
+    izbuf: np.ndarray, y0: int, y1: int, out_mm: np.ndarray, out_m: np.ndarray, chan_out: np.ndarray, clear: bool
 ) -> None:
     """
     A band's 1/Z rows to output depth rows y0..y1: out_mm uint16 mm, or out_m float32 m when out_mm is (0, 0).
@@ -191,8 +191,9 @@ def _finish_rows(
     uint16: 0 and > 65535 mm invalid; float32: NaN invalid.
 
     izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
-    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. The rows are left cleared (0)
-    for the next band: the kernels clear each thread's buffer once and then only here.
+    1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. With clear, the rows are left
+    cleared (0) for the next band: the kernels clear each thread's buffer once and then only here (or, without
+    clear, in zbuffer_channels._divide_store).
     """
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]
@@ -218,8 +219,9 @@ def _finish_rows(
             for x in range(width):
                 ux = np.uint64(x)
                 chan_out[uc, uy, ux] = np.float32(math.nan) if izbuf[ur, ux] <= 0.0 else chan_out[uc, uy, ux]
-        for x in range(width):  # cleared for the thread's next band while the row is in cache
-            izbuf[ur, np.uint64(x)] = 0.0
+        if clear:
+            for x in range(width):  # cleared for the thread's next band while the row is in cache
+                izbuf[ur, np.uint64(x)] = 0.0
 
 
 @njit(cache=True, nogil=True, parallel=True)

@@ -400,6 +400,8 @@ def _band_footprints(
     y0: int,
     y1: int,
     chan_out: np.ndarray,
+    chan_row0: int,
+    mark: np.ndarray,
     out_mm: np.ndarray,
     out_m: np.ndarray,
 ) -> None:
@@ -408,7 +410,10 @@ def _band_footprints(
 
     The z-buffer kernels call it for each band right after finishing the band's rows (still in cache). samples (N,)
     int64 and quads (N, QUAD_COLS) from footprint_quads, chunk_lo/chunk_hi from chunk_rows (N = 0: edge completion
-    off); vals (C, Hs, Ws) float32 the source channels; chan_out (C, Ht, Wt) float32 (NaN = empty) and out_mm
+    off); vals (C, Hs, Ws) float32 the source channels; chan_out (C, rows, Wt) float32 (NaN = empty; its row 0 is
+    target row chan_row0: the whole planes with 0, a band's scratch with y0); mark (rows, Wt) float32 or (0, 0):
+    the band's 1/Z rows (row 0 = target row chan_row0), set to 1.0 where a footprint wrote (its channel values are
+    c, not c/Z); and out_mm
     (Ht, Wt) uint16 mm or out_m float32 m, whichever is not (0, 0). A pixel centre inside a footprint (closed
     edges) takes the footprint's Z (the sample's 1/Z plane, see footprint_quads; the sample's Z itself for a
     fronto-parallel one) and the sample's channel values when it is empty or holds a Z > that Z * (1 + ratio).
@@ -450,13 +455,17 @@ def _band_footprints(
                 # the same tests as selects, so that the row vectorizes; with channels it also marks the pixels it
                 # wrote, and each channel takes the sample's value there (a second select pass)
                 _footprint_row(y, int(lo), int(hi), flat, zs, izs, izr, gx, grow, out_mm, out_m, wrote)
-                uy = np.uint64(y)
+                uy = np.uint64(y - chan_row0)
                 for c in range(n_ch):
                     uc = np.uint64(c)
                     value = vals[c, sj, si]
                     for x in range(int(lo), int(hi) + 1):
                         ux = np.uint64(x)
                         chan_out[uc, uy, ux] = value if wrote[np.uint64(x - int(lo))] else chan_out[uc, uy, ux]
+                if mark.shape[0] > 0:
+                    for x in range(int(lo), int(hi) + 1):
+                        ux = np.uint64(x)
+                        mark[uy, ux] = np.float32(1.0) if wrote[np.uint64(x - int(lo))] else mark[uy, ux]
 
 
 def corner_ray_planes(source: CameraModel) -> np.ndarray:

@@ -68,4 +68,4 @@ def raster_splat(
                         izbuf[y - y0, x] = iz
                         for c in range(n_ch):
                             chan_out[c, y, x] = vals[c, j, i]
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
+        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)

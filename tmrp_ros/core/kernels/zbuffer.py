@@ -10,7 +10,8 @@ wider than it) goes through the cell pass or triangle by triangle (:func:`.zbuff
 channels every cell does (its per-triangle channel path, the reference the tests hold :mod:`.zbuffer_channels` to);
 all paths give the same bits. A linear channel is drawn as its c/Z plane and divided by 1/Z per band
 (:func:`.zbuffer_cell.divide_linear`). The backend sends every set of channels to
-:func:`.zbuffer_channels.raster_zbuffer_channels`, which draws them in the block pass's lanes. Mesh, edge and band
+:func:`.zbuffer_channels.raster_zbuffer_channels`, which draws them in the block pass's lanes and writes each in its
+own dtype per band. Mesh, edge and band
 conventions: :mod:`._edges`.
 """
 
@@ -92,6 +93,9 @@ def raster_zbuffer(
                     _cell_general(
                         u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out, 0
                     )
-        divide_linear(izbuf, y0, y1, nearest, chan_out, 0, chan_out)
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out)
-        _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)
+        divide_linear(izbuf, y0, y1, nearest, chan_out, 0)
+        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)
+        no_mark = np.empty((0, 0), np.float32)
+        _band_footprints(
+            samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, 0, no_mark, out_mm, out_m
+        )

@@ -218,36 +218,33 @@ def _draw_z(
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def divide_linear(
-    izbuf: np.ndarray, y0: int, y1: int, nearest: np.ndarray, src: np.ndarray, src_row0: int, chan_out: np.ndarray
-) -> None:
+def divide_linear(izbuf: np.ndarray, y0: int, y1: int, nearest: np.ndarray, chan: np.ndarray, chan_row0: int) -> None:
     """
-    A band's linear channels from c/Z to c: c = (c/Z) / (1/Z) of the surface that won each pixel, in float32.
+    A band's linear channels from c/Z to c, in place: c = (c/Z) / (1/Z) of the surface that won each pixel, float32.
 
     The z-buffer's paths write every linear channel as its c/Z plane (affine in the image, as 1/Z, with the same
     float32 row steps), so the drawing passes carry one more plane and the division happens once per pixel, here,
-    while the band's 1/Z rows (izbuf row 0 = target row y0) are in cache. src holds the c/Z planes (row 0 = target
-    row src_row0: chan_out itself with 0, or a band's scratch with y0); chan_out (C, H, W) gets c, NaN where no
-    surface was drawn. Nearest channels hold their values: copied (NaN where empty). Call before _finish_rows, which
-    clears izbuf.
+    while the band's 1/Z rows (izbuf row 0 = target row y0) are in cache. chan (C, rows, W) float32 holds the c/Z
+    planes, its row 0 being target row chan_row0 (the whole channel planes with 0, a band's scratch with y0); it gets
+    c, NaN where no surface was drawn. Nearest channels hold their values: NaN where empty. Call before _finish_rows,
+    which clears izbuf.
     """
     width = izbuf.shape[1]
     nan = np.float32(math.nan)
-    for c in range(chan_out.shape[0]):
+    for c in range(chan.shape[0]):
         uc = np.uint64(c)
         for y in range(y0, y1 + 1):
-            uy = np.uint64(y)
-            us = np.uint64(y - src_row0)
+            us = np.uint64(y - chan_row0)
             ur = np.uint64(y - y0)
             if nearest[c]:
                 for x in range(width):
                     ux = np.uint64(x)
-                    chan_out[uc, uy, ux] = src[uc, us, ux] if izbuf[ur, ux] > 0.0 else nan
+                    chan[uc, us, ux] = chan[uc, us, ux] if izbuf[ur, ux] > 0.0 else nan
                 continue
             for x in range(width):
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]
-                chan_out[uc, uy, ux] = src[uc, us, ux] / iz if iz > 0.0 else nan
+                chan[uc, us, ux] = chan[uc, us, ux] / iz if iz > 0.0 else nan
 
 
 #: The depth-only z-buffer draws a cell's one or two triangles together, CELL_ROWS target rows by CELL_LANES columns

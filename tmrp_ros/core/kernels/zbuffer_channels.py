@@ -7,14 +7,17 @@ A linear channel c is perspective-correct as c = (c/Z) / (1/Z), and c/Z is a pla
 raster_zbuffer_channels draws, with the depth-only kernel's block pass (:mod:`.zbuffer_block`: a block's cells set
 up together, one per lane, each cell's rows in CELL_LANES-wide passes), every channel's c/Z plane too: set up per
 triangle (_block_qplanes), split per row as 1/Z (_block_qrows), and kept per pixel where the pixel's 1/Z test
-passes (a select, no branch); divide_linear then divides once per pixel. A nearest channel (labels) takes the value
-of the vertex with the largest perspective-correct weight, the weights evaluated in float64 lanes (_block_wrows).
+passes (a select, no branch), in a per-thread band of rows; _divide_store then divides once per pixel and writes
+each channel in its own dtype while the band is in cache. A nearest channel (labels) takes the value of the vertex
+with the largest perspective-correct weight, the weights evaluated in float64 lanes (_block_wrows).
 The cells the block pass does not take go through _cell_linear (a channel cell pass, or _draw_z per triangle,
 which computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
 channel path bit for bit. Conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations
+
+import math
 
 import numba
 import numpy as np
@@ -45,7 +48,6 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
     _row_start,
     _triangle_corners,
     _z_setup,
-    divide_linear,
 )
 
 #: A channel's rows in the q scratch (_block_qrows), per lane: FAST_ROWS rows each of the split row starts g, e of
@@ -529,6 +531,71 @@ def _cell_linear(
     _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, cbuf, y0)
 
 
+#: Where raster_zbuffer_channels stores a channel (column 0 of its out_slot row; column 1 is the plane's index in
+#: that stack): float32 as it is, uint16 or uint8 rounded half up (0 where empty or out of range, as
+#: _edges.finish_plane). Any other dtype takes a float32 plane and is converted by the caller.
+OUT_FLOAT32 = 0
+OUT_UINT16 = 1
+OUT_UINT8 = 2
+
+
+@njit(cache=True, nogil=True, error_model='numpy')
+def _divide_store(
+    izbuf: np.ndarray,
+    y0: int,
+    y1: int,
+    nearest: np.ndarray,
+    chan: np.ndarray,
+    out_slot: np.ndarray,
+    out_f32: np.ndarray,
+    out_u16: np.ndarray,
+    out_u8: np.ndarray,
+) -> None:
+    """
+    A band's channels into their outputs: c = (c/Z) / (1/Z) for linear ones, as divide_linear, then each in its dtype.
+
+    chan (C, rows, W) float32 holds c/Z (c for nearest channels, and where a footprint wrote: there izbuf is 1.0),
+    row 0 = target row y0, as izbuf's; NaN where izbuf is 0. Integers are rounded half up in float64, 0 where empty
+    or out of range (the bits of _edges.finish_plane). One branch-free pass per row and channel; then izbuf's rows
+    are cleared for the thread's next band.
+    """
+    width = chan.shape[2]
+    nan = np.float32(math.nan)
+    one = np.float32(1.0)
+    for c in range(chan.shape[0]):
+        uc = np.uint64(c)
+        kind = out_slot[c, 0]
+        uk = np.uint64(out_slot[c, 1])
+        linear = not nearest[c]
+        top = 65535.0 if kind == OUT_UINT16 else 255.0
+        for y in range(y0, y1 + 1):
+            uy = np.uint64(y)
+            ur = np.uint64(y - y0)
+            if kind == OUT_FLOAT32:
+                for x in range(width):
+                    ux = np.uint64(x)
+                    iz = izbuf[ur, ux]
+                    out_f32[uk, uy, ux] = chan[uc, ur, ux] / (iz if linear else one) if iz > 0.0 else nan
+                continue
+            if kind == OUT_UINT16:
+                for x in range(width):
+                    ux = np.uint64(x)
+                    iz = izbuf[ur, ux]
+                    r = math.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
+                    ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
+                    out_u16[uk, uy, ux] = np.uint16(np.int32(r if ok else 0.0))
+                continue
+            for x in range(width):
+                ux = np.uint64(x)
+                iz = izbuf[ur, ux]
+                r = math.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
+                ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
+                out_u8[uk, uy, ux] = np.uint8(np.int32(r if ok else 0.0))
+    for y in range(y1 - y0 + 1):
+        for x in range(width):
+            izbuf[np.uint64(y), np.uint64(x)] = 0.0
+
+
 @njit(cache=True, nogil=True, parallel=True)
 def raster_zbuffer_channels(
     u: np.ndarray,
@@ -540,7 +607,11 @@ def raster_zbuffer_channels(
     band_rows: int,
     n_threads: int,
     band_izbuf: np.ndarray,
-    chan_out: np.ndarray,
+    band_q: np.ndarray,
+    out_slot: np.ndarray,
+    out_f32: np.ndarray,
+    out_u16: np.ndarray,
+    out_u8: np.ndarray,
     out_mm: np.ndarray,
     out_m: np.ndarray,
     samples: np.ndarray,
@@ -549,15 +620,18 @@ def raster_zbuffer_channels(
     chunk_hi: np.ndarray,
 ) -> None:
     """
-    raster_zbuffer for one or more linear channels (C >= 1, no nearest one): the block pass draws them too.
+    raster_zbuffer for one or more channels (C >= 1, linear and nearest): the block pass draws them too.
 
     The same mesh, triangles, tests and arguments as raster_zbuffer, and the same bits as its per-triangle channel
-    path (tested): targets at least CELL_LANES wide go through _draw_block_linear, narrower ones cell by cell
-    through _cell_general; then divide_linear, _finish_rows and the footprints per band.
+    path (tested): targets at least CELL_LANES wide go through _draw_block_channels, narrower ones cell by cell
+    through _cell_linear; then, per band, _finish_rows, the footprints and _divide_store. The channels
+    live in band_q (threads, C, band_rows, Wt) float32, each thread's band of them, until _divide_store writes them to
+    their outputs: out_slot (C, 2) int64 (OUT_* kind, index) into out_f32 (n, Ht, Wt) float32, out_u16 uint16 or
+    out_u8 uint8 (the unused ones (0, 0, 0)).
     """
     hs, ws = u.shape
-    height = chan_out.shape[1]
-    width = chan_out.shape[2]
+    height = max(out_mm.shape[0], out_m.shape[0])
+    width = band_q.shape[3]
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
@@ -565,15 +639,14 @@ def raster_zbuffer_channels(
     for c in range(n_ch):
         mixed |= nearest[c]
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
-    # per thread: the band's c/Z rows of every channel (no clearing: a pixel's winner writes it, divide_linear reads
-    # only pixels some surface won)
-    band_q = np.empty((band_izbuf.shape[0], n_ch, band_izbuf.shape[1], width), np.float32)
     for b in prange(n_bands):
         band = _band_of(np.int64(b), n_bands, n_threads)
         y0 = np.int64(band * band_rows)
         y1 = np.int64(min(height, y0 + band_rows) - 1)
         thread = numba.get_thread_id()  # type: ignore[attr-defined]
         izbuf = band_izbuf[thread]
+        # the band's c/Z rows of every channel (no clearing: a pixel's winner writes it, _divide_store reads only
+        # pixels some surface won)
         cbuf = band_q[thread]
         coef = np.empty((n_ch, 6))
         t = np.empty((2, _SLOT))
@@ -601,6 +674,9 @@ def raster_zbuffer_channels(
                     _cell_linear(
                         u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf
                     )
-        divide_linear(izbuf, y0, y1, nearest, cbuf, y0, chan_out)
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out[:0])  # the channels' empty pixels: NaN already
-        _band_footprints(samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, out_mm, out_m)
+        # the depth rows, then the footprints (their channel values are c: they set izbuf to 1), then the division
+        _finish_rows(izbuf, y0, y1, out_mm, out_m, cbuf[:0], False)
+        _band_footprints(
+            samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, cbuf, y0, izbuf, out_mm, out_m
+        )
+        _divide_store(izbuf, y0, y1, nearest, cbuf, out_slot, out_f32, out_u16, out_u8)

@@ -11,7 +11,7 @@ import pytest
 
 from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
-from tmrp_ros.core.backends import MeshBackend
+from tmrp_ros.core.backends import MeshBackend, _finish_channel
 from tmrp_ros.core.kernels import footprints, zbuffer, zbuffer_channels
 from tmrp_ros.core.tmrp import band_rows_for
 
@@ -83,8 +83,8 @@ def _with_channels(
     band_q = np.full((threads, n_ch, band_rows, width), 7.0, np.float32)  # not cleared: only won pixels are read
     slots = np.stack([np.full(n_ch, zbuffer_channels.OUT_FLOAT32), np.arange(n_ch)], axis=1)
     no_ints = (np.empty((0, 0, 0), np.uint16), np.empty((0, 0, 0), np.uint8))
-    args = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, band_q, slots, chan_out, *no_ints)
-    zbuffer_channels.raster_zbuffer_channels(*args, no_mm, out, *footprints.NO_FOOTPRINTS)
+    lanes = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, band_q, slots, chan_out, *no_ints)
+    zbuffer_channels.raster_zbuffer_channels(*lanes, no_mm, out, *footprints.NO_FOOTPRINTS)
     return out, chan_out
 
 
@@ -122,6 +122,43 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     assert np.isfinite(want).mean() > (0.4 if width > 16 else 0.1)  # a 12-wide target: few, large cells
     np.testing.assert_array_equal(got_depth, want_depth)
     np.testing.assert_array_equal(got, want)  # NaN where empty, on both
+
+
+@pytest.mark.parametrize('ratio', [0.05, np.inf])
+def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: float) -> None:
+    """
+    raster_zbuffer_channels' uint16 and uint8 outputs equal its float32 planes converted by the backend's
+    _finish_channel (rounded half up, 0 where empty, below 0 or above the dtype's range), linear and nearest.
+    """
+    rng = np.random.default_rng(7)
+    height, width, pitch = 40, 64, 3.0
+    hs, ws = int(height / pitch) + 3, int(width / pitch) + 3
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    u = ii * pitch - 2.0 + rng.normal(0.0, 1.0, (hs, ws))
+    v = jj * pitch - 1.5 + rng.normal(0.0, 1.0, (hs, ws))
+    z = 1.0 + 0.02 * rng.random((hs, ws))
+    u[rng.random((hs, ws)) < 0.08] = np.nan
+    v[np.isnan(u)] = np.nan
+    vals = rng.uniform(-300.0, 70000.0, (4, hs, ws)).astype(np.float32)  # beyond both ends of uint16 ..
+    vals[2:] = rng.uniform(-30.0, 300.0, (2, hs, ws))  # .. and of uint8
+    vals[:, ::3] = np.round(vals[:, ::3]) + 0.5  # exact halves
+    nearest = np.array([False, True, False, True])
+    _, planes = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio)
+    band_rows, threads = band_rows_for(height)
+    slots = np.array([[zbuffer_channels.OUT_UINT16, 0], [zbuffer_channels.OUT_UINT16, 1],
+                      [zbuffer_channels.OUT_UINT8, 0], [zbuffer_channels.OUT_UINT8, 1]])  # fmt: skip
+    out_u16 = np.full((2, height, width), 7, np.uint16)
+    out_u8 = np.full((2, height, width), 7, np.uint8)
+    zbuffer_channels.raster_zbuffer_channels(
+        u, v, z, vals, nearest, ratio, band_rows, threads, np.zeros((threads, band_rows, width), np.float32),
+        np.empty((threads, 4, band_rows, width), np.float32), slots, np.empty((0, 0, 0), np.float32), out_u16,
+        out_u8, np.empty((0, 0), np.uint16), np.empty((height, width), np.float32), *footprints.NO_FOOTPRINTS,
+    )  # fmt: skip
+    got = [out_u16[0], out_u16[1], out_u8[0], out_u8[1]]
+    for c, dtype in enumerate([np.uint16, np.uint16, np.uint8, np.uint8]):
+        want = _finish_channel(planes[c], np.dtype(dtype))
+        assert 0 < (want == 0).mean() < 0.9
+        np.testing.assert_array_equal(got[c], want)
 
 
 LENSES = {

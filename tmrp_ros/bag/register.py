@@ -208,7 +208,7 @@ def register_bag(
             try:
                 writer = sink.call(lambda: Writer(tmp, version=9, storage_plugin=plugin))
                 sink.call(writer.open)
-                sink.call(lambda: _large_sqlite_pages(writer))
+                sink.call(lambda: _tune_sqlite(writer))
 
                 def add(topic: str, msgtype: str, qos: Any = ()) -> Any:
                     return sink.call(
@@ -473,15 +473,26 @@ def _run(
 #: SQLite page size of the sqlite3 bags written (its largest): a 7.4 MB image is a chain of 113 overflow pages, not
 #: 1,800 of the default 4 KiB, which measured 5.5 -> 4.3 ms per 2560x1440 image written. Any SQLite reads the file.
 SQLITE_PAGE_SIZE = 65536
+#: rosbag2's own default writing pragmas (its sqlite3 plugin's README: "optimized for performance"): no rollback
+#: journal on disk, no fsync. The one transaction's commit otherwise synced the whole bag (about 440 MB for 60
+#: frames at #1) and the journal before it: 12.8 -> 9.7-10.3 ms a frame here. An interrupted run still leaves no
+#: output (the staging folder is renamed at the end); like `ros2 bag record`, a power cut right after a run can.
+SQLITE_WRITE_PRAGMAS = ('journal_mode=MEMORY', 'synchronous=OFF')
 
 
-def _large_sqlite_pages(writer: Any) -> None:
-    """Give a freshly opened sqlite3 bag (nothing written yet) SQLITE_PAGE_SIZE pages; other storages: nothing."""
+def _tune_sqlite(writer: Any) -> None:
+    """
+    A freshly opened sqlite3 bag (nothing written yet): SQLITE_PAGE_SIZE pages and SQLITE_WRITE_PRAGMAS.
+
+    Other storages: nothing.
+    """
     conn = getattr(getattr(writer, 'storage', None), 'conn', None)
     if not isinstance(conn, sqlite3.Connection):
         return
     conn.execute(f'PRAGMA page_size={SQLITE_PAGE_SIZE}')
     conn.execute('VACUUM')  # the schema is already there: VACUUM rewrites the (empty) file with the new page size
+    for pragma in SQLITE_WRITE_PRAGMAS:
+        conn.execute(f'PRAGMA {pragma}')
 
 
 def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -> Any:

@@ -244,7 +244,7 @@ def _convert(val: float, scale: float, round_int: bool, lo: float, hi: float, fi
     """Scale val; NaN -> fill; when round_int rounded half up, and outside [lo, hi] -> fill."""
     scaled = val * scale
     if round_int:
-        r = math.floor(scaled + 0.5)
+        r = np.floor(scaled + 0.5)  # a float (math.floor's int64 keeps loops over pixels from vectorizing)
         return r if (r >= lo) & (r <= hi) else fill
     return fill if math.isnan(scaled) else scaled
 

@@ -555,9 +555,9 @@ def _divide_store(
     A band's channels into their outputs: c = (c/Z) / (1/Z) for linear ones, as divide_linear, then each in its dtype.
 
     chan (C, rows, W) float32 holds c/Z (c for nearest channels, and where a footprint wrote: there izbuf is 1.0),
-    row 0 = target row y0, as izbuf's; NaN where izbuf is 0. Integers are rounded half up in float64, 0 where empty
-    or out of range (the bits of _edges.finish_plane). One branch-free pass per row and channel; then izbuf's rows
-    are cleared for the thread's next band.
+    row 0 = target row y0, as izbuf's; NaN where izbuf is 0. Integers are rounded half up in float64 (np.floor:
+    math.floor's int64 kept the loops scalar), 0 where empty or out of range (the bits of _edges.finish_plane). One
+    branch-free, vectorized pass per row and channel; then izbuf's rows are cleared for the thread's next band.
     """
     width = chan.shape[2]
     nan = np.float32(math.nan)
@@ -581,14 +581,14 @@ def _divide_store(
                 for x in range(width):
                     ux = np.uint64(x)
                     iz = izbuf[ur, ux]
-                    r = math.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
+                    r = np.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
                     ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
                     out_u16[uk, uy, ux] = np.uint16(np.int32(r if ok else 0.0))
                 continue
             for x in range(width):
                 ux = np.uint64(x)
                 iz = izbuf[ur, ux]
-                r = math.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
+                r = np.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
                 ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
                 out_u8[uk, uy, ux] = np.uint8(np.int32(r if ok else 0.0))
     for y in range(y1 - y0 + 1):

@@ -41,6 +41,7 @@ EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
     '2': ((640, 576), (4096, 3072)),
     'k4a': ((640, 576), (1280, 720)),  # a real Azure Kinect's calibration, NFOV_UNBINNED -> 720P
+    'd435': ((848, 480), (1280, 720)),  # a RealSense D435's default depth and colour sizes (synthetic scene)
 }
 METHODS = ('zbuffer', 'tmrp', 'splat', 'k4a')
 THREADING = ('passive', 'spin', 'active', 'workqueue', 'tbb')

@@ -370,7 +370,7 @@ def _block_channels(
                     izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def _draw_block_channels(
     u: np.ndarray,
     v: np.ndarray,

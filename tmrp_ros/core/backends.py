@@ -185,16 +185,23 @@ class _BandBackend(MeshBackend, abc.ABC):
     ) -> RegistrationResult:
         """Vertices, then the rasterizer into the depth and channel planes, then the channels in their dtypes."""
         n_valid = self.compute_vertices(depth)
-        target = self.opts.target
-        out_depth = np.empty((target.height, target.width), depth.dtype) if out is None else out
+        out_depth, out_mm, out_m = self._depth_outputs(depth, out)
         names = list(chans)
         vals = self._channel_stack(chans, names)
         chan_out = self._channel_planes(len(names))
-        mm = depth.dtype == np.uint16
-        out_mm, out_m = (out_depth, _NO_M) if mm else (_NO_MM, out_depth)
         self._raster(depth, names, vals, chan_out, out_mm, out_m)
         out_chans = {name: _finish_channel(chan_out[c], chans[name].dtype) for c, name in enumerate(names)}
         return RegistrationResult(out_depth, out_chans, n_valid)
+
+    def _depth_outputs(
+        self, depth: NDArray[Any], out: NDArray[Any] | None
+    ) -> tuple[NDArray[Any], NDArray[np.uint16], NDArray[np.float32]]:
+        """The frame's depth output (out, or new in the input's dtype) and the kernels' (out_mm, out_m) pair for it."""
+        target = self.opts.target
+        out_depth = np.empty((target.height, target.width), depth.dtype) if out is None else out
+        if depth.dtype == np.uint16:
+            return out_depth, out_depth, _NO_M
+        return out_depth, _NO_MM, out_depth
 
     @abc.abstractmethod
     def _raster(
@@ -241,16 +248,14 @@ class ZbufferBackend(_BandBackend):
         if not chans:
             return super().register(depth, chans, out)
         n_valid = self.compute_vertices(depth)
+        out_depth, out_mm, out_m = self._depth_outputs(depth, out)
         target = self.opts.target
-        out_depth = np.empty((target.height, target.width), depth.dtype) if out is None else out
         names = list(chans)
         vals = self._channel_stack(chans, names)
         if self._band_q.shape[1] != len(names):
             self._band_q = np.empty((self.threads, len(names), self.band_rows, target.width), np.float32)
         slots, stacks = _channel_outputs([chans[name].dtype for name in names], target.height, target.width)
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
-        mm = depth.dtype == np.uint16
-        out_mm, out_m = (out_depth, _NO_M) if mm else (_NO_MM, out_depth)
         # drawn in the block pass's lanes (kernels.zbuffer_channels: linear channels as c/Z planes, nearest ones by
         # the vertex weights), the same bits as raster_zbuffer's per-triangle channel path
         zbuffer_channels.raster_zbuffer_channels(

@@ -29,12 +29,6 @@ import numpy as np
 from numba import njit, prange
 
 FILTER_NONE = 0
-
-
-FILTER_NONE = 0
-FILTER_MIN = 1
-
-
 FILTER_MIN = 1
 FILTER_MAX = 2
 

@@ -37,16 +37,10 @@ from tmrp_ros.core.kernels._edges import (
 #: _REFERENCE finds each marked pixel's first min (max) of V and its dominant vertex, _KEEP sums the contributions
 #: in that vertex's window.
 TMRP_ROWS = 32
-
-
-TMRP_ROWS = 32
 TMRP_TILE_COLS = 512
 
 
 #: The lane pass runs whole vectors of 4 lanes, so a tile row has this many spare columns.
-_LANE_PAD = 8
-
-
 _LANE_PAD = 8
 _STRIDE = TMRP_TILE_COLS + _LANE_PAD
 
@@ -58,56 +52,20 @@ _STRIDE = TMRP_TILE_COLS + _LANE_PAD
 #: sign), its dominant vertex's column and row, then Σw·val of each channel, then each channel's value of the first
 #: kept contribution.
 LANE_PLANE = TMRP_ROWS * _STRIDE
-
-
-LANE_PLANE = TMRP_ROWS * _STRIDE
-_F_SW = 0
-
-
 _F_SW = 0
 _F_N = 1
-
-
-_F_N = 1
-_F_CELL = 2
-
-
 _F_CELL = 2
 _F_BW = 3
-
-
-_F_BW = 3
-_F_BV = 4
-
-
 _F_BV = 4
 _F_MARK = 5
-
-
-_F_MARK = 5
-_F_RV = 6
-
-
 _F_RV = 6
 _F_RI = 7
-
-
-_F_RI = 7
-_F_RJ = 8
-
-
 _F_RJ = 8
 LANE_FIELDS = 9
 
 
 #: Steps of the lane pass.
 _SUM_ALL = 0
-
-
-_SUM_ALL = 0
-_REFERENCE = 1
-
-
 _REFERENCE = 1
 _KEEP = 2
 
@@ -125,16 +83,10 @@ _RB = 5
 
 #: Granularity of the per-tile map of marked pixels (rows, columns): _REFERENCE and _KEEP skip cells outside it.
 MARK_ROWS = 8
-
-
-MARK_ROWS = 8
 MARK_COLS = 8
 
 
 #: A cell's valid corners are named by code (row << VCODE_SHIFT) | column.
-VCODE_SHIFT = 32
-
-
 VCODE_SHIFT = 32
 VCODE_MASK = (1 << VCODE_SHIFT) - 1
 

@@ -9,7 +9,9 @@ same process, and prints the ratio, and librealsense's ``rs.align`` (pyrealsense
 optional extra: the column says so when it is missing) on the same scene with cameras it can represent (no lens
 distortion; it writes the depth camera's Z), interleaved frame by frame with this method on those same cameras, so
 the ratio is like for like. ``--quality`` adds the fill and error figures of each method on the ray-cast
-ground truth of experiment #1. Kernels are compiled once (numba cache) and warmed before timing.
+ground truth of experiment #1. Kernels are compiled once (numba cache) and warmed before timing. Beside the wall-clock
+medians, ``cpu ms`` is the median CPU time of a frame, all threads together (steadier than wall time on a busy host,
+and against it, how much of the second core the frame used).
 
 ``--load`` measures what a shared robot computer does to each method: in each child, the quiet 1-thread time, the
 quiet time on every core, and the time on every core while an unrelated CPU-bound process (a spinning Python
@@ -75,14 +77,23 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def frame_times(reg: Any, depth_frames: list[Any], frames: int) -> list[float]:
-    """Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed)."""
+def frame_times(reg: Any, depth_frames: list[Any], frames: int, cpu: list[float] | None = None) -> list[float]:
+    """
+    Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed).
+
+    With ``cpu``, also the CPU seconds of each call (this process, all its threads: ``time.process_time``) appended
+    to it. CPU time is what the frame cost the machine: on a noisy host it moves less than wall time, and against
+    wall time it shows how well the threads were used and how long idle threads spun.
+    """
     reg.register(depth_frames[0])
     times = []
     for k in range(frames):
+        c0 = time.process_time()
         t0 = time.perf_counter()
         reg.register(depth_frames[k % len(depth_frames)])
         times.append(time.perf_counter() - t0)
+        if cpu is not None:
+            cpu.append(time.process_time() - c0)
     return times
 
 
@@ -181,7 +192,8 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
     reg = cal.registration(method) if cal is not None else Registration(source, target, t, method)  # type: ignore[arg-type]
     if load:
         return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames)}
-    times = frame_times(reg, depth_frames, frames)
+    cpu_times: list[float] = []
+    times = frame_times(reg, depth_frames, frames, cpu_times)
     rss_peak = _rss_mib()
     rt = t.matrix.astype(np.float32)
     cv_times = []
@@ -203,6 +215,7 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
         'method': method,
         'median_ms': 1000 * statistics.median(times),
         'min_ms': 1000 * min(times),
+        'cpu_ms': 1000 * statistics.median(cpu_times),
         'cv2_median_ms': 1000 * statistics.median(cv_times),
         'rss_before_mib': rss_before,
         'rss_peak_mib': rss_peak,
@@ -305,7 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     if not args.load:
         print(
             "rs.align (librealsense, one thread) and 'undist ms' (this method) alternate frame by frame on the same "
-            'scene with undistorted cameras (rs.align ignores the lens models used here) and count its depth-axis Z'
+            'scene with undistorted cameras (rs.align ignores the lens models used here) and count its depth-axis Z; '
+            "'cpu ms': the median CPU time of a frame, all threads together"
         )
     if args.load:
         print('load: one core taken by an unrelated spinning process; x1 = loaded / quiet 1-thread (goal <= 1.25)')
@@ -315,7 +329,7 @@ def main(argv: list[str] | None = None) -> int:
         )
     else:
         header = (
-            f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cv2 ms":>8} '
+            f'{"exp":>3} {"size":>22} {"method":>8} {"median ms":>10} {"min ms":>8} {"cpu ms":>7} {"cv2 ms":>8} '
             f'{"x faster":>8} {"RSS MiB":>8} {"(base)":>7} {"undist ms":>9} {"rs.align":>8} {"ours/rs":>7}'
         )
     print(header)
@@ -347,7 +361,7 @@ def main(argv: list[str] | None = None) -> int:
             else:
                 rs = f'  ({r.get("rs_note", "no rs.align")})'
             print(
-                f'{exp:>3} {size:>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} '
+                f'{exp:>3} {size:>22} {method:>8} {r["median_ms"]:10.2f} {r["min_ms"]:8.2f} {r["cpu_ms"]:7.2f} '
                 f'{r["cv2_median_ms"]:8.1f} {r["cv2_median_ms"] / r["median_ms"]:8.1f} '
                 f'{r["rss_peak_mib"]:8.0f} {r["rss_before_mib"]:7.0f}' + rs,
                 flush=True,

@@ -92,13 +92,15 @@ def _with_channels(
 @pytest.mark.parametrize('pitch', [0.7, 3.0, 13.0])
 @pytest.mark.parametrize('ratio', [0.05, np.inf])
 @pytest.mark.parametrize('size', [(40, 64), (10, 12)])
+@pytest.mark.parametrize('linear_only', [False, True])
 def test_block_pass_channels_equal_the_per_triangle_channel_path(
-    seed: int, pitch: float, ratio: float, size: tuple[int, int]
+    seed: int, pitch: float, ratio: float, size: tuple[int, int], linear_only: bool
 ) -> None:
     """
     raster_zbuffer_channels (linear channels' c/Z planes in the block pass) gives the bits of raster_zbuffer's
     per-triangle channel path: ties, steep triangles (ratio inf with depths that vary a lot), cells larger than the
-    block pass, invalid corners, the border, a target narrower than the lanes (cell by cell).
+    block pass, invalid corners, the border, a target narrower than the lanes (cell by cell). Linear channels only,
+    cells of at most NARROW_LANES columns take the narrow row passes, also at the right border (window clamped).
     """
     rng = np.random.default_rng(100 + seed)
     height, width = size
@@ -115,6 +117,8 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     vals = rng.random((4, hs, ws)).astype(np.float32) * 1000
     vals[1] -= 500.0  # signed values: the c/Z plane crosses zero
     nearest = np.array([False, False, True, False] if seed % 2 else [False, True, False, True])
+    if linear_only:
+        nearest[:] = False
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)
     got_depth, got = _with_channels(
         zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio

@@ -31,15 +31,24 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
 #: for cells of at most FAST_ROWS target rows (the paper's sizes: 5-7); taller cells take _cell_general.
 FAST_ROWS = 8
 
+#: With channels, a cell of the block pass at most NARROW_LANES columns wide (the paper's #1: mostly 8 columns, #2:
+#: 6-7) is drawn in row passes of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values
+#: (a pixel's value depends on its column's offset from the triangle's first column, an integer either way). Measured
+#: (kernels alone, one process): an IR channel at #1 and #2 0.88-0.91x the time. Sets with a nearest channel keep
+#: CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two), and so does depth only: there the row
+#: passes are a small part, and a lane count chosen per cell measured 1-4 % slower (a constant-count loop per kind,
+#: branched per row, 1.5x slower).
+NARROW_LANES = 8
+
 
 #: The block pass's scratch is one float64 array of rows of BLOCK lanes (row k at [k * BLOCK : (k + 1) * BLOCK]): one
 #: array read and written at constant offsets, so that LLVM vectorizes its loops (with several arrays it must prove
 #: they do not overlap, and gives up). Rows: the cells' corners 0..3 as (u, v, z) at _CORNERS + 3 * corner; then each
 #: triangle's _TP rows at _TRI_A or _TRI_B: x0, x1, ya, yb (its clipped bounding box; ya > yb when it draws nothing),
 #: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (as _store_edge), the 1/Z plane
-#: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 2 _cell_general), first and last row, window
-#: start at _CELL. (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi of b, split row planes g, e of a and b,
-#: goes to a second array, see _block_rows.)
+#: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 3 the block pass in NARROW_LANES lanes, 2
+#: _cell_general), first and last row, window start at _CELL. (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi
+#: of b, split row planes g, e of a and b, goes to a second array, see _block_rows.)
 _CORNERS = 0
 _TP = 22
 _TRI_A = 12
@@ -220,6 +229,7 @@ def _setup_lanes(
     bs: np.ndarray,
     ext: np.ndarray,
     with_ext: bool,
+    narrow_ok: bool,
 ) -> int:
     """
     The block pass's first passes (see _draw_block): the cells' corners and triangles into the scratch bs.
@@ -242,6 +252,7 @@ def _setup_lanes(
     fy1 = float(y1)
     fx_last = float(width - 1)
     fx_window = float(width - CELL_LANES)
+    fx_narrow = float(width - NARROW_LANES)
     n_rows = 0
     for c in range(n):
         q0x = bs[_CORNERS * BLOCK + c]
@@ -359,10 +370,11 @@ def _setup_lanes(
         any_drawn = wa | wb
         any_steep = ta[1] | tb[1]
         fits = any_drawn & (not any_steep) & (cx1 - cx0 < CELL_LANES) & (cyb - cya < FAST_ROWS)
-        bs[_CELL * BLOCK + c] = 1.0 if fits else (2.0 if (any_drawn | any_steep) else 0.0)
+        narrow = narrow_ok & (cx1 - cx0 < NARROW_LANES)  # see NARROW_LANES
+        bs[_CELL * BLOCK + c] = (3.0 if narrow else 1.0) if fits else (2.0 if (any_drawn | any_steep) else 0.0)
         bs[(_CELL + 1) * BLOCK + c] = cya if fits else 0.0
         bs[(_CELL + 2) * BLOCK + c] = cyb if fits else 0.0
-        bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_window) if fits else 0.0
+        bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_narrow if narrow else fx_window) if fits else 0.0
         cell_rows = np.int64(cyb - cya) + 1 if fits else 0
         n_rows = cell_rows if cell_rows > n_rows else n_rows
     return n_rows
@@ -383,7 +395,7 @@ def _block_setup(
     bs: np.ndarray,
 ) -> int:
     """_setup_lanes without the channel kernel's extra rows."""
-    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False)
+    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False, False)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -400,9 +412,10 @@ def _block_setup_ext(
     width: int,
     bs: np.ndarray,
     ext: np.ndarray,
+    narrow_ok: bool,
 ) -> int:
-    """_setup_lanes with the channel kernel's extra rows in ext."""
-    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, True)
+    """_setup_lanes with the channel kernel's extra rows in ext; narrow_ok: cells may take kind 3 (NARROW_LANES)."""
+    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, True, narrow_ok)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')

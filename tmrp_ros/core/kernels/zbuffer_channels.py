@@ -32,6 +32,7 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     _TRI_B,
     BLOCK_SCRATCH_ROWS,
     FAST_ROWS,
+    NARROW_LANES,
     _block_rows,
     _block_setup_ext,
     _fmax,
@@ -236,14 +237,15 @@ def _block_channels(
 
     Per row of a cell, a pass per channel (before the row's 1/Z is updated: a triangle's c/Z is kept where its
     1/Z beats the pixel's, a at the old value, b at the better of old and a's, so the first writer wins ties as
-    in _draw_z), then the 1/Z pass of _draw_block. A nearest channel (only with mixed, a constant where
+    in _draw_z), then the 1/Z pass of _draw_block, in CELL_LANES lanes or, without a nearest channel for a cell of at
+    most NARROW_LANES columns, NARROW_LANES (the same values). A nearest channel (only with mixed, a constant where
     _draw_block_channels inlines this) takes the value of the vertex with the largest perspective-correct weight,
     _draw_z's pick in float64 lanes. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
     are scratch. The cells the block pass does not take go through _cell_linear.
     """
     width = izbuf.shape[1]
     n_ch = vals.shape[0]
-    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext)
+    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, not mixed)
     _block_rows(bs, n_rows, n, rows)
     _block_base(ext, bs, n)
     any_nearest = False
@@ -271,6 +273,7 @@ def _block_channels(
             continue
         fxw = bs[(_CELL + 3) * BLOCK + c]
         xw = np.int64(fxw)
+        lanes = CELL_LANES if mixed or kind != 3.0 else NARROW_LANES  # see NARROW_LANES (mixed: a constant)
         gx1 = np.float32(bs[(_TRI_A + 21) * BLOCK + c])
         gx2 = np.float32(bs[(_TRI_B + 21) * BLOCK + c])
         d1 = np.float32(fxw - bs[_TRI_A * BLOCK + c])
@@ -312,7 +315,7 @@ def _block_channels(
                     r2a = wrows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
                     r2b = wrows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
                     r2c = wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
-                    for k in range(CELL_LANES):
+                    for k in range(lanes):
                         fk = np.float32(k)
                         p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                         p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
@@ -340,7 +343,7 @@ def _block_channels(
                 qx1 = qrows[qs]
                 qx2 = qrows[qs + np.uint64(BLOCK)]
                 if ch < n_ch - 1:
-                    for k in range(CELL_LANES):
+                    for k in range(lanes):
                         fk = np.float32(k)
                         p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                         p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
@@ -350,7 +353,7 @@ def _block_channels(
                         cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
                         cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > _fmax(old, p1) else cur
                     continue
-                for k in range(CELL_LANES):  # the last channel, and the row's 1/Z
+                for k in range(lanes):  # the last channel, and the row's 1/Z
                     fk = np.float32(k)
                     p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                     p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
@@ -362,7 +365,7 @@ def _block_channels(
                     cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > best else cur
                     izbuf[uy, ux] = _fmax(best, p2)
             if last_nearest:  # the row's 1/Z on its own (with a linear last channel, in its pass)
-                for k in range(CELL_LANES):
+                for k in range(lanes):
                     fk = np.float32(k)
                     p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
                     p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero

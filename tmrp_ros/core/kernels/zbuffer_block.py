@@ -28,8 +28,10 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
 )
 
 #: The block pass (_draw_block) sets up the cells of a block of BLOCK source cells together, one cell per vector lane,
-#: for cells of at most FAST_ROWS target rows (the paper's sizes: 5-7); taller cells take _cell_general.
-FAST_ROWS = 8
+#: for cells of at most FAST_ROWS target rows; taller cells take _cell_general. At #1 5-8 rows, but 12 % of the cells
+#: 9-12 (2 % at #2): with 8 these took the per-cell path, and 12 measured 0.92-0.93x the kernel time at #1 and #2
+#: (depth, IR and labels alike; one process, one thread), the same bits.
+FAST_ROWS = 12
 
 #: With channels, a cell of the block pass at most NARROW_LANES columns wide (the paper's #1: mostly 8 columns, #2:
 #: 6-7) is drawn in row passes of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values

@@ -33,8 +33,8 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
 #: (depth, IR and labels alike; one process, one thread), the same bits.
 FAST_ROWS = 12
 
-#: With channels, a cell of the block pass at most NARROW_LANES columns wide (the paper's #1: mostly 8 columns, #2:
-#: 6-7) is drawn in row passes of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values
+#: With channels, a cell of the block pass at most NARROW_LANES columns wide (#1: 83 % of the cells, of 5-9 columns;
+#: #2: nearly all, of 4-6) is drawn in row passes of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values
 #: (a pixel's value depends on its column's offset from the triangle's first column, an integer either way). Measured
 #: (kernels alone, one process): an IR channel at #1 and #2 0.88-0.91x the time. Sets with a nearest channel keep
 #: CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two), and so does depth only: there the row
@@ -236,7 +236,8 @@ def _setup_lanes(
     """
     The block pass's first passes (see _draw_block): the cells' corners and triangles into the scratch bs.
 
-    With with_ext also each triangle's drop and channel-row values into ext (2 * _EXT * BLOCK,) float64 (_EXT).
+    With with_ext also each triangle's drop and channel-row values into ext (2 * _EXT * BLOCK,) float64 (_EXT); with
+    narrow_ok a cell of at most NARROW_LANES columns is kind 3, its window clamped at width - NARROW_LANES.
     Returns the most rows a cell of the block the pass takes spans. Inlined into _block_setup and _block_setup_ext,
     so that with_ext is a constant there (as a runtime test in the lane loop it cost the depth-only pass its
     vectorization: 0.65x -> 0.89x the per-cell kernel's time).

@@ -294,7 +294,10 @@ def main(argv: list[str] | None = None) -> int:
         '--experiments',
         type=comma_list(tuple(EXPERIMENTS)),
         default=list(EXPERIMENTS),
-        help='comma-separated: 1 (320x288->2560x1440), 2 (640x576->4096x3072), k4a (640x576->1280x720)',
+        help=(
+            'comma-separated: 1 (320x288->2560x1440), 2 (640x576->4096x3072), k4a (640x576->1280x720), '
+            'd435 (848x480->1280x720)'
+        ),
     )
     parser.add_argument('--methods', type=comma_list(METHODS), default=list(METHODS), help=', '.join(METHODS))
     parser.add_argument('--frames', type=_positive_int, default=30, help='timed frames per method (and per phase)')

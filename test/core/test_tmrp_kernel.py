@@ -17,7 +17,7 @@ import numba
 import numpy as np
 import pytest
 
-from tmrp_ros.core.kernels import _edges, tmrp_setup
+from tmrp_ros.core.kernels import _edges, tmrp_block, tmrp_setup
 from tmrp_ros.core.tmrp import TmrpScratch
 
 
@@ -125,3 +125,65 @@ def test_kernel_equals_contribution_lists(mode: int, seed: int) -> None:
     )
     np.testing.assert_array_equal(plain[1], out[1])
     np.testing.assert_array_equal(mm, np.where(np.isnan(out[0]), 0, np.floor(out[0] * 1000.0 + 0.5)).astype(np.uint16))
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+@pytest.mark.parametrize('window', [(0, 699, 0, 89), (0, 511, 32, 63), (512, 699, 0, 31), (100, 140, 10, 20)])
+def test_block_set_up_equals_the_per_cell_set_up(seed: int, window: tuple[int, int, int, int]) -> None:
+    """_tmrp_block's lanes hold _tmrp_quad's lane constants and rows bit for bit, and the kinds route the rest."""
+    u, v, vals = _folded_mesh(seed)
+    # degenerate cells: coincident corners, a horizontal and a vertical edge, a zero-area cell
+    u[2, 5], v[2, 5] = u[2, 6], v[2, 6]
+    v[4, 11] = v[4, 10]
+    u[5, 13] = u[6, 13]
+    u[9, 3:5], v[9, 3:5] = u[9, 2], v[9, 2]
+    u[10, 3:5], v[10, 3:5] = u[9, 2], v[9, 2]
+    xt0, xt1, y0, y1 = window
+    lanes, n_ch = tmrp_block.QUAD_LANES, vals.shape[0]
+    tw = tmrp_setup._TSLOT + 3 * n_ch
+    row_fields = 4 * tmrp_setup._RB
+    qb = np.zeros(tmrp_block.QB_FIELDS * lanes)
+    tb = np.zeros(4 * tw * lanes)
+    rbb = np.zeros(tmrp_block.QUAD_ROWS * row_fields * lanes)
+    t = np.zeros((4, tw))
+    rb = np.zeros(tmrp_setup.TMRP_ROWS * row_fields)
+    kinds = {0: 0, 1: 0, 2: 0}
+    hs, ws = u.shape
+    for j in range(hs - 1):
+        for i0 in range(0, ws - 1, lanes):
+            n = min(lanes, ws - 1 - i0)
+            tmrp_block._tmrp_block(u, v, vals, j, i0, n, xt0, xt1, y0, y1, True, qb, tb, rbb)
+            tmrp_block._block_quad_rows(qb, n, rbb)
+            for c in range(n):
+                kind = int(qb[tmrp_block.QB_KIND * lanes + c])
+                kinds[kind] += 1
+                if np.isnan(u[j : j + 2, i0 + c : i0 + c + 2]).any():
+                    assert kind == 2  # fewer than four corners: the per-cell path
+                    continue
+                x0, x1, ya, yb = tmrp_setup._tmrp_quad(u, v, vals, j, i0 + c, xt0, xt1, y0, y1, t, rb)
+                if x0 > x1:
+                    assert kind == 0
+                    continue
+                assert kind == (1 if yb - ya < tmrp_block.QUAD_ROWS else 2)
+                if kind == 2:
+                    continue
+                box = [
+                    qb[f * lanes + c] for f in (tmrp_block.QB_X0, tmrp_block.QB_X1, tmrp_block.QB_YA, tmrp_block.QB_YB)
+                ]
+                assert box == [x0, x1, ya, yb]
+                lane_t = tb.reshape(4, tw, lanes)[:, :, c]
+                # the barycentrics' x coefficients, the corners' flat indices and the values, bit for bit
+                np.testing.assert_array_equal(lane_t[:, 28:34].view(np.int64), t[:, 28:34].view(np.int64))
+                np.testing.assert_array_equal(
+                    lane_t[:, tmrp_setup._TSLOT :].view(np.int64), t[:, tmrp_setup._TSLOT :].view(np.int64)
+                )
+                used = (yb - ya + 1) * row_fields
+                lane_rb = rbb.reshape(-1, lanes)[:used, c].reshape(-1, tmrp_setup._RB)
+                want_rb = rb[:used].reshape(-1, tmrp_setup._RB)
+                np.testing.assert_array_equal(lane_rb[:, :2], want_rb[:, :2])  # lo, hi (a zero's sign is not read)
+                np.testing.assert_array_equal(lane_rb[:, 2:].view(np.int64), want_rb[:, 2:].view(np.int64))
+    assert kinds[0] > 0
+    assert kinds[1] > 0
+    assert kinds[2] > 0
+    if window == (0, 699, 0, 89):
+        assert kinds[1] > 500

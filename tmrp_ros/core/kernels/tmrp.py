@@ -18,6 +18,18 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core.kernels._edges import BLOCK, FILTER_MAX, FILTER_MIN, _block_ranges, _convert
+from tmrp_ros.core.kernels.tmrp_block import (
+    QB_FIELDS,
+    QB_KIND,
+    QB_X0,
+    QB_X1,
+    QB_YA,
+    QB_YB,
+    QUAD_LANES,
+    QUAD_ROWS,
+    _block_quad_rows,
+    _tmrp_block,
+)
 from tmrp_ros.core.kernels.tmrp_setup import (
     _F_BV,
     _F_BW,
@@ -41,9 +53,11 @@ from tmrp_ros.core.kernels.tmrp_setup import (
     TMRP_TILE_COLS,
     VCODE_MASK,
     VCODE_SHIFT,
+    _tmrp_corners,
     _tmrp_quad,
     _tmrp_rows,
     _tmrp_setup,
+    _valid_corners,
 )
 
 
@@ -120,9 +134,28 @@ def _lane_kept(
     return ins & marked & ((not filtered) | ((abs(di - ri) <= 1.0) & (abs(dj - rj) <= 1.0)))
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _f(base: np.uint64, k: int, ts: int) -> np.uint64:
+    """
+    Index of field k of a record at base (fields ts apart) in t or rb.
+
+    Unsigned, so no negative-index fix-ups: signed, they were re-done for every lane of the lane loops.
+    """
+    return base + np.uint64(k * ts)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _records(rc: int, r: int, rs: int) -> tuple[np.uint64, np.uint64, np.uint64, np.uint64]:
+    """Where the four slots' records of row r begin in rb (unsigned, see _f)."""
+    rg = np.uint64(rc + r * 4 * _RB * rs)
+    return rg, _f(rg, _RB, rs), _f(rg, 2 * _RB, rs), _f(rg, 3 * _RB, rs)
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _tmrp_lanes(
     t: np.ndarray,
+    tc: int,
+    ts: int,
     x0: int,
     x1: int,
     ya: int,
@@ -135,9 +168,14 @@ def _tmrp_lanes(
     track_best: bool,
     st: np.ndarray,
     rb: np.ndarray,
+    rc: int,
+    rs: int,
 ) -> None:
     """
     One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
+
+    t holds slot s's field k (see _TSLOT) at tc + (s * tw + k) * ts, rb row r's field f (see _RB) at rc + (r * 4 *
+    _RB + f) * rs: a cell's own scratch (tc = rc = 0, ts = rs = 1) or lane c of _tmrp_block's (c, QUAD_LANES).
 
     The cell's union is x0..x1, ya..yb. st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
     Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (closed edges,
@@ -146,18 +184,25 @@ def _tmrp_lanes(
     contributions of marked pixels in their reference's window (all without a filter, sgn = 0), with the
     single-contribution value.
     """
-    n_ch = (t.shape[1] - _TSLOT) // 3
+    tw = t.shape[0] // (4 * ts)
+    # each slot's field 0 in t: slot s, field k of lane tc at tc + (s * tw + k) * ts
+    b0, b1, b2, b3 = np.uint64(tc), np.uint64(tc + tw * ts), np.uint64(tc + 2 * tw * ts), np.uint64(tc + 3 * tw * ts)
+    n_ch = (tw - _TSLOT) // 3
     fx0 = float(x0)
     n_lanes = ((x1 - x0) // 4 + 1) * 4
-    ba0, bb0, bc0 = t[0, 28], t[0, 29], t[0, 30]
-    ba1, bb1, bc1 = t[1, 28], t[1, 29], t[1, 30]
-    ba2, bb2, bc2 = t[2, 28], t[2, 29], t[2, 30]
-    ba3, bb3, bc3 = t[3, 28], t[3, 29], t[3, 30]
+    ba0, bb0, bc0 = t[_f(b0, 28, ts)], t[_f(b0, 29, ts)], t[_f(b0, 30, ts)]
+    ba1, bb1, bc1 = t[_f(b1, 28, ts)], t[_f(b1, 29, ts)], t[_f(b1, 30, ts)]
+    ba2, bb2, bc2 = t[_f(b2, 28, ts)], t[_f(b2, 29, ts)], t[_f(b2, 30, ts)]
+    ba3, bb3, bc3 = t[_f(b3, 28, ts)], t[_f(b3, 29, ts)], t[_f(b3, 30, ts)]
     # corner rows and columns of each slot (for the reference's window)
-    k0 = (t[0, 34], t[0, 35], t[0, 36], t[0, 37], t[0, 38], t[0, 39])
-    k1 = (t[1, 34], t[1, 35], t[1, 36], t[1, 37], t[1, 38], t[1, 39])
-    k2 = (t[2, 34], t[2, 35], t[2, 36], t[2, 37], t[2, 38], t[2, 39])
-    k3 = (t[3, 34], t[3, 35], t[3, 36], t[3, 37], t[3, 38], t[3, 39])
+    k0 = (t[_f(b0, 34, ts)], t[_f(b0, 35, ts)], t[_f(b0, 36, ts)],
+          t[_f(b0, 37, ts)], t[_f(b0, 38, ts)], t[_f(b0, 39, ts)])  # fmt: skip
+    k1 = (t[_f(b1, 34, ts)], t[_f(b1, 35, ts)], t[_f(b1, 36, ts)],
+          t[_f(b1, 37, ts)], t[_f(b1, 38, ts)], t[_f(b1, 39, ts)])  # fmt: skip
+    k2 = (t[_f(b2, 34, ts)], t[_f(b2, 35, ts)], t[_f(b2, 36, ts)],
+          t[_f(b2, 37, ts)], t[_f(b2, 38, ts)], t[_f(b2, 39, ts)])  # fmt: skip
+    k3 = (t[_f(b3, 34, ts)], t[_f(b3, 35, ts)], t[_f(b3, 36, ts)],
+          t[_f(b3, 37, ts)], t[_f(b3, 38, ts)], t[_f(b3, 39, ts)])  # fmt: skip
     filtered = sgn != 0.0
     # Each lane loop below loads its row's bounds and offsets from rb into locals itself: a helper taking rb
     # inlined per row costs a reference-count pair per row (measured), and loads inside the lane loop would be
@@ -167,17 +212,17 @@ def _tmrp_lanes(
     f_ri = np.uint64(_F_RI * LANE_PLANE)
     f_rj = np.uint64(_F_RJ * LANE_PLANE)
     if step == _REFERENCE:
-        va0, vb0, vc0 = t[0, _TSLOT] * sgn, t[0, _TSLOT + 1] * sgn, t[0, _TSLOT + 2] * sgn
-        va1, vb1, vc1 = t[1, _TSLOT] * sgn, t[1, _TSLOT + 1] * sgn, t[1, _TSLOT + 2] * sgn
-        va2, vb2, vc2 = t[2, _TSLOT] * sgn, t[2, _TSLOT + 1] * sgn, t[2, _TSLOT + 2] * sgn
-        va3, vb3, vc3 = t[3, _TSLOT] * sgn, t[3, _TSLOT + 1] * sgn, t[3, _TSLOT + 2] * sgn
+        va0, vb0, vc0 = t[_f(b0, _TSLOT, ts)] * sgn, t[_f(b0, _TSLOT + 1, ts)] * sgn, t[_f(b0, _TSLOT + 2, ts)] * sgn
+        va1, vb1, vc1 = t[_f(b1, _TSLOT, ts)] * sgn, t[_f(b1, _TSLOT + 1, ts)] * sgn, t[_f(b1, _TSLOT + 2, ts)] * sgn
+        va2, vb2, vc2 = t[_f(b2, _TSLOT, ts)] * sgn, t[_f(b2, _TSLOT + 1, ts)] * sgn, t[_f(b2, _TSLOT + 2, ts)] * sgn
+        va3, vb3, vc3 = t[_f(b3, _TSLOT, ts)] * sgn, t[_f(b3, _TSLOT + 1, ts)] * sgn, t[_f(b3, _TSLOT + 2, ts)] * sgn
         f_rv = np.uint64(_F_RV * LANE_PLANE)
         for r in range(yb - ya + 1):
-            g = r * 4 * _RB
-            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
-            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
-            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
-            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            rg, e1, e2, e3 = _records(rc, r, rs)
+            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
+            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
+            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
+            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             for k in range(n_lanes):
                 fk = float(k)
@@ -204,18 +249,18 @@ def _tmrp_lanes(
     for cc in range(n_ch):
         c = (cc + 1) % n_ch
         q = _TSLOT + 3 * c
-        va0, vb0, vc0 = t[0, q], t[0, q + 1], t[0, q + 2]
-        va1, vb1, vc1 = t[1, q], t[1, q + 1], t[1, q + 2]
-        va2, vb2, vc2 = t[2, q], t[2, q + 1], t[2, q + 2]
-        va3, vb3, vc3 = t[3, q], t[3, q + 1], t[3, q + 2]
+        va0, vb0, vc0 = t[_f(b0, q, ts)], t[_f(b0, q + 1, ts)], t[_f(b0, q + 2, ts)]
+        va1, vb1, vc1 = t[_f(b1, q, ts)], t[_f(b1, q + 1, ts)], t[_f(b1, q + 2, ts)]
+        va2, vb2, vc2 = t[_f(b2, q, ts)], t[_f(b2, q + 1, ts)], t[_f(b2, q + 2, ts)]
+        va3, vb3, vc3 = t[_f(b3, q, ts)], t[_f(b3, q + 1, ts)], t[_f(b3, q + 2, ts)]
         sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
         sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE)
         for r in range(yb - ya + 1):
-            g = r * 4 * _RB
-            lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
-            lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
-            lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
-            lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+            rg, e1, e2, e3 = _records(rc, r, rs)
+            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
+            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
+            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
+            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             if step == _SUM_ALL and c == 0:
                 # V also keeps Σw, the count and the cells
@@ -288,17 +333,17 @@ def _tmrp_lanes(
                         st[f_n + p] = n
     if not track_best:
         return
-    fa0, fb0, fc0 = t[0, 31], t[0, 32], t[0, 33]
-    fa1, fb1, fc1 = t[1, 31], t[1, 32], t[1, 33]
-    fa2, fb2, fc2 = t[2, 31], t[2, 32], t[2, 33]
-    fa3, fb3, fc3 = t[3, 31], t[3, 32], t[3, 33]
+    fa0, fb0, fc0 = t[_f(b0, 31, ts)], t[_f(b0, 32, ts)], t[_f(b0, 33, ts)]
+    fa1, fb1, fc1 = t[_f(b1, 31, ts)], t[_f(b1, 32, ts)], t[_f(b1, 33, ts)]
+    fa2, fb2, fc2 = t[_f(b2, 31, ts)], t[_f(b2, 32, ts)], t[_f(b2, 33, ts)]
+    fa3, fb3, fc3 = t[_f(b3, 31, ts)], t[_f(b3, 32, ts)], t[_f(b3, 33, ts)]
     keep = step == _KEEP
     for r in range(yb - ya + 1):
-        g = r * 4 * _RB
-        lo0, hi0, ca0, cb0, cc0 = rb[g], rb[g + 1], rb[g + 2], rb[g + 3], rb[g + 4]
-        lo1, hi1, ca1, cb1, cc1 = rb[g + 5], rb[g + 6], rb[g + 7], rb[g + 8], rb[g + 9]
-        lo2, hi2, ca2, cb2, cc2 = rb[g + 10], rb[g + 11], rb[g + 12], rb[g + 13], rb[g + 14]
-        lo3, hi3, ca3, cb3, cc3 = rb[g + 15], rb[g + 16], rb[g + 17], rb[g + 18], rb[g + 19]
+        rg, e1, e2, e3 = _records(rc, r, rs)
+        lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
+        lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
+        lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
+        lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
         base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
         for k in range(n_lanes):
             fk = float(k)
@@ -381,36 +426,6 @@ def _reaches(ranges: np.ndarray, j: int, blk: int, xt0: int, xt1: int, y0: int, 
     return not (ranges[1, j, blk] < y0 or ranges[0, j, blk] > y1 or ranges[3, j, blk] < xt0 or ranges[2, j, blk] > xt1)
 
 
-@njit(cache=True, nogil=True, inline='always')
-def _valid_corners(u: np.ndarray, j: int, i: int, idx: np.ndarray) -> tuple[int, float, float]:
-    """Codes of cell (i, j)'s valid corners in corner order into idx; returns (how many, their min u, max u)."""
-    n = 0
-    cu0 = np.inf
-    cu1 = -np.inf
-    for c in range(4):
-        jj = j + (c >> 1)
-        ii = i + (c & 1)
-        uu = u[jj, ii]
-        if not math.isnan(uu):
-            idx[n] = (jj << VCODE_SHIFT) | ii
-            n += 1
-            cu0 = min(cu0, uu)
-            cu1 = max(cu1, uu)
-    return n, cu0, cu1
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _tmrp_corners(idx: np.ndarray, n: int, t: int) -> tuple[int, int, int]:
-    """
-    Corner codes of a cell's triangle t: the reference's triangles and corner order.
-
-    3 valid corners: the one triangle of them in order; 4: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR).
-    """
-    if n == 4:
-        return idx[t], idx[(t + 1) % 4], idx[(t + 2) % 4]
-    return idx[0], idx[1], idx[2]
-
-
 @njit(cache=True, nogil=True)
 def _tmrp_lane_pass(
     u: np.ndarray,
@@ -430,13 +445,18 @@ def _tmrp_lane_pass(
     """
     One step of the lane pass (see TMRP_ROWS) for every cell reaching the tile, in row-major order.
 
-    The steps after _SUM_ALL only visit cells that may reach a group holding a marked pixel.
+    The steps after _SUM_ALL only visit cells that may reach a group holding a marked pixel. _SUM_ALL sets up the
+    full cells QUAD_LANES at a time (:mod:`.tmrp_block`), the others cell by cell as the later steps do.
     """
     hs, ws = u.shape
     n_ch = vals.shape[0]
-    t = np.empty((4, _TSLOT + 3 * n_ch))
+    t_flat = np.empty(4 * (_TSLOT + 3 * n_ch))
+    t = t_flat.reshape((4, _TSLOT + 3 * n_ch))
     ti = np.empty((4, 4), np.int64)
     rb = np.empty(TMRP_ROWS * 4 * _RB)
+    qb = np.empty(QB_FIELDS * QUAD_LANES)
+    tb = np.zeros(4 * (_TSLOT + 3 * n_ch) * QUAD_LANES)
+    rbb = np.empty(QUAD_ROWS * 4 * _RB * QUAD_LANES)
     idx = np.empty(4, np.int64)
     n_blocks = ranges.shape[2] - 1
     culled = step != _SUM_ALL
@@ -450,7 +470,25 @@ def _tmrp_lane_pass(
                 groups, ranges[2, j, blk], ranges[3, j, blk], ranges[0, j, blk], ranges[1, j, blk], xt0, xt1, y0, y1
             ):
                 continue
-            for i in range(blk * BLOCK, min(ws - 1, (blk + 1) * BLOCK)):
+            ib0 = blk * BLOCK
+            ib1 = min(ws - 1, (blk + 1) * BLOCK)
+            for i in range(ib0, ib1):
+                if not culled:  # full cells of at most QUAD_ROWS rows are set up QUAD_LANES at a time (kind 1)
+                    c = (i - ib0) % QUAD_LANES
+                    if c == 0:
+                        n_run = min(QUAD_LANES, ib1 - i)
+                        _tmrp_block(u, v, vals, j, i, n_run, xt0, xt1, y0, y1, track_best, qb, tb, rbb)
+                        _block_quad_rows(qb, n_run, rbb)
+                    kind = qb[QB_KIND * QUAD_LANES + c]
+                    if kind == 0.0:
+                        continue
+                    if kind == 1.0:
+                        _tmrp_lanes(
+                            tb, c, QUAD_LANES, int(qb[QB_X0 * QUAD_LANES + c]), int(qb[QB_X1 * QUAD_LANES + c]),
+                            int(qb[QB_YA * QUAD_LANES + c]), int(qb[QB_YB * QUAD_LANES + c]), y0, xt0, float(j * ws + i),
+                            step, sgn, track_best, st, rbb, c, QUAD_LANES,
+                        )  # fmt: skip
+                        continue
                 n, cu0, cu1 = _valid_corners(u, j, i, idx)
                 if n < 3 or cu1 < xt0 or cu0 > xt1:
                     continue
@@ -463,7 +501,7 @@ def _tmrp_lane_pass(
                 if n == 4:
                     x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
                     if x0 <= x1:
-                        _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
+                        _tmrp_lanes(t_flat, 0, 1, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb, 0, 1)
                     continue
                 n_tri = 0
                 for tr in range(1 if n == 3 else 4):
@@ -488,7 +526,7 @@ def _tmrp_lane_pass(
                     ya = min(ya, ti[s, 2])
                     yb = max(yb, ti[s, 3])
                 _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
-                _tmrp_lanes(t, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb)
+                _tmrp_lanes(t_flat, 0, 1, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb, 0, 1)
 
 
 @njit(cache=True, nogil=True, parallel=True)

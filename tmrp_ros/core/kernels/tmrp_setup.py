@@ -11,6 +11,8 @@ scratch slots; their comments say what each holds.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -385,3 +387,33 @@ def _tmrp_rows(t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: 
     for s in range(n_tri, 4):
         for k in range(_TSLOT + 3 * n_ch):
             t[s, k] = 0.0
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _valid_corners(u: np.ndarray, j: int, i: int, idx: np.ndarray) -> tuple[int, float, float]:
+    """Codes of cell (i, j)'s valid corners in corner order into idx; returns (how many, their min u, max u)."""
+    n = 0
+    cu0 = np.inf
+    cu1 = -np.inf
+    for c in range(4):
+        jj = j + (c >> 1)
+        ii = i + (c & 1)
+        uu = u[jj, ii]
+        if not math.isnan(uu):
+            idx[n] = (jj << VCODE_SHIFT) | ii
+            n += 1
+            cu0 = min(cu0, uu)
+            cu1 = max(cu1, uu)
+    return n, cu0, cu1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _tmrp_corners(idx: np.ndarray, n: int, t: int) -> tuple[int, int, int]:
+    """
+    Corner codes of a cell's triangle t: the reference's triangles and corner order.
+
+    3 valid corners: the one triangle of them in order; 4: (TL,TR,BL) (TR,BL,BR) (BL,BR,TL) (BR,TL,TR).
+    """
+    if n == 4:
+        return idx[t], idx[(t + 1) % 4], idx[(t + 2) % 4]
+    return idx[0], idx[1], idx[2]

@@ -175,7 +175,7 @@ def _tmrp_lanes(
     One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
 
     t holds slot s's field k (see _TSLOT) at tc + (s * tw + k) * ts, rb row r's field f (see _RB) at rc + (r * 4 *
-    _RB + f) * rs: a cell's own scratch (tc = rc = 0, ts = rs = 1) or lane c of _tmrp_block's (c, QUAD_LANES).
+    _RB + f) * rs: lane c of _tmrp_block's scratch (ts = rs = QUAD_LANES), or lane 0 of a cell's own.
 
     The cell's union is x0..x1, ya..yb. st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
     Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (closed edges,
@@ -450,10 +450,13 @@ def _tmrp_lane_pass(
     """
     hs, ws = u.shape
     n_ch = vals.shape[0]
-    t_flat = np.empty(4 * (_TSLOT + 3 * n_ch))
-    t = t_flat.reshape((4, _TSLOT + 3 * n_ch))
+    # a cell set up alone lies in lane 0 of scratch shaped as the block's, so that _tmrp_lanes compiles once
+    t_flat = np.empty(4 * (_TSLOT + 3 * n_ch) * QUAD_LANES)
+    t = t_flat.reshape((4, _TSLOT + 3 * n_ch, QUAD_LANES))[:, :, 0]
     ti = np.empty((4, 4), np.int64)
-    rb = np.empty(TMRP_ROWS * 4 * _RB)
+    rb_flat = np.empty(TMRP_ROWS * 4 * _RB * QUAD_LANES)
+    rb = rb_flat.reshape((TMRP_ROWS * 4 * _RB, QUAD_LANES))[:, 0]
+    lane0 = np.int64(0)  # not a literal 0: that would compile _tmrp_lanes apart
     qb = np.empty(QB_FIELDS * QUAD_LANES)
     tb = np.zeros(4 * (_TSLOT + 3 * n_ch) * QUAD_LANES)
     rbb = np.empty(QUAD_ROWS * 4 * _RB * QUAD_LANES)
@@ -501,7 +504,10 @@ def _tmrp_lane_pass(
                 if n == 4:
                     x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
                     if x0 <= x1:
-                        _tmrp_lanes(t_flat, 0, 1, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb, 0, 1)
+                        _tmrp_lanes(
+                            t_flat, lane0, QUAD_LANES, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st,
+                            rb_flat, lane0, QUAD_LANES,
+                        )  # fmt: skip
                     continue
                 n_tri = 0
                 for tr in range(1 if n == 3 else 4):
@@ -526,7 +532,10 @@ def _tmrp_lane_pass(
                     ya = min(ya, ti[s, 2])
                     yb = max(yb, ti[s, 3])
                 _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
-                _tmrp_lanes(t_flat, 0, 1, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb, 0, 1)
+                _tmrp_lanes(
+                    t_flat, lane0, QUAD_LANES, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
+                    lane0, QUAD_LANES,
+                )  # fmt: skip
 
 
 @njit(cache=True, nogil=True, parallel=True)

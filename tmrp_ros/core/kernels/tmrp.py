@@ -135,27 +135,26 @@ def _lane_kept(
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _f(base: np.uint64, k: int, ts: int) -> np.uint64:
+def _f(base: np.uint64, k: int) -> np.uint64:
     """
-    Index of field k of a record at base (fields ts apart) in t or rb.
+    Index of field k of a record at base in t or rb (fields QUAD_LANES apart: the block's layout).
 
     Unsigned, so no negative-index fix-ups: signed, they were re-done for every lane of the lane loops.
     """
-    return base + np.uint64(k * ts)
+    return base + np.uint64(k * QUAD_LANES)
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _records(rc: int, r: int, rs: int) -> tuple[np.uint64, np.uint64, np.uint64, np.uint64]:
-    """Where the four slots' records of row r begin in rb (unsigned, see _f)."""
-    rg = np.uint64(rc + r * 4 * _RB * rs)
-    return rg, _f(rg, _RB, rs), _f(rg, 2 * _RB, rs), _f(rg, 3 * _RB, rs)
+def _records(lane: int, r: int) -> tuple[np.uint64, np.uint64, np.uint64, np.uint64]:
+    """Where the four slots' records of row r of lane ``lane`` begin in rb (unsigned, see _f)."""
+    rg = np.uint64(lane + r * 4 * _RB * QUAD_LANES)
+    return rg, _f(rg, _RB), _f(rg, 2 * _RB), _f(rg, 3 * _RB)
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
 def _tmrp_lanes(
     t: np.ndarray,
-    tc: int,
-    ts: int,
+    lane: int,
     x0: int,
     x1: int,
     ya: int,
@@ -168,14 +167,13 @@ def _tmrp_lanes(
     track_best: bool,
     st: np.ndarray,
     rb: np.ndarray,
-    rc: int,
-    rs: int,
 ) -> None:
     """
     One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
 
-    t holds slot s's field k (see _TSLOT) at tc + (s * tw + k) * ts, rb row r's field f (see _RB) at rc + (r * 4 *
-    _RB + f) * rs: lane c of _tmrp_block's scratch (ts = rs = QUAD_LANES), or lane 0 of a cell's own.
+    t and rb are in the block's layout (see _tmrp_block): slot s's field k (see _TSLOT) at lane + (s * tw + k) *
+    QUAD_LANES, row r's field f (see _RB) at lane + (r * 4 * _RB + f) * QUAD_LANES; lane c of _tmrp_block's scratch,
+    or lane 0 of a cell's own.
 
     The cell's union is x0..x1, ya..yb. st is the thread's lane-pass state (see LANE_PLANE; row 0 = target row y0, column 0 = target column xt0).
     Row y of a triangle covers the integer x with lo <= x <= hi, lo and hi its edges' crossings (closed edges,
@@ -184,25 +182,25 @@ def _tmrp_lanes(
     contributions of marked pixels in their reference's window (all without a filter, sgn = 0), with the
     single-contribution value.
     """
-    tw = t.shape[0] // (4 * ts)
-    # each slot's field 0 in t: slot s, field k of lane tc at tc + (s * tw + k) * ts
-    b0, b1, b2, b3 = np.uint64(tc), np.uint64(tc + tw * ts), np.uint64(tc + 2 * tw * ts), np.uint64(tc + 3 * tw * ts)
+    tw = t.shape[0] // (4 * QUAD_LANES)
+    slot = tw * QUAD_LANES  # each slot's field 0 in t at lane + s * slot
+    b0, b1, b2, b3 = np.uint64(lane), np.uint64(lane + slot), np.uint64(lane + 2 * slot), np.uint64(lane + 3 * slot)
     n_ch = (tw - _TSLOT) // 3
     fx0 = float(x0)
     n_lanes = ((x1 - x0) // 4 + 1) * 4
-    ba0, bb0, bc0 = t[_f(b0, 28, ts)], t[_f(b0, 29, ts)], t[_f(b0, 30, ts)]
-    ba1, bb1, bc1 = t[_f(b1, 28, ts)], t[_f(b1, 29, ts)], t[_f(b1, 30, ts)]
-    ba2, bb2, bc2 = t[_f(b2, 28, ts)], t[_f(b2, 29, ts)], t[_f(b2, 30, ts)]
-    ba3, bb3, bc3 = t[_f(b3, 28, ts)], t[_f(b3, 29, ts)], t[_f(b3, 30, ts)]
+    ba0, bb0, bc0 = t[_f(b0, 28)], t[_f(b0, 29)], t[_f(b0, 30)]
+    ba1, bb1, bc1 = t[_f(b1, 28)], t[_f(b1, 29)], t[_f(b1, 30)]
+    ba2, bb2, bc2 = t[_f(b2, 28)], t[_f(b2, 29)], t[_f(b2, 30)]
+    ba3, bb3, bc3 = t[_f(b3, 28)], t[_f(b3, 29)], t[_f(b3, 30)]
     # corner rows and columns of each slot (for the reference's window)
-    k0 = (t[_f(b0, 34, ts)], t[_f(b0, 35, ts)], t[_f(b0, 36, ts)],
-          t[_f(b0, 37, ts)], t[_f(b0, 38, ts)], t[_f(b0, 39, ts)])  # fmt: skip
-    k1 = (t[_f(b1, 34, ts)], t[_f(b1, 35, ts)], t[_f(b1, 36, ts)],
-          t[_f(b1, 37, ts)], t[_f(b1, 38, ts)], t[_f(b1, 39, ts)])  # fmt: skip
-    k2 = (t[_f(b2, 34, ts)], t[_f(b2, 35, ts)], t[_f(b2, 36, ts)],
-          t[_f(b2, 37, ts)], t[_f(b2, 38, ts)], t[_f(b2, 39, ts)])  # fmt: skip
-    k3 = (t[_f(b3, 34, ts)], t[_f(b3, 35, ts)], t[_f(b3, 36, ts)],
-          t[_f(b3, 37, ts)], t[_f(b3, 38, ts)], t[_f(b3, 39, ts)])  # fmt: skip
+    k0 = (t[_f(b0, 34)], t[_f(b0, 35)], t[_f(b0, 36)],
+          t[_f(b0, 37)], t[_f(b0, 38)], t[_f(b0, 39)])  # fmt: skip
+    k1 = (t[_f(b1, 34)], t[_f(b1, 35)], t[_f(b1, 36)],
+          t[_f(b1, 37)], t[_f(b1, 38)], t[_f(b1, 39)])  # fmt: skip
+    k2 = (t[_f(b2, 34)], t[_f(b2, 35)], t[_f(b2, 36)],
+          t[_f(b2, 37)], t[_f(b2, 38)], t[_f(b2, 39)])  # fmt: skip
+    k3 = (t[_f(b3, 34)], t[_f(b3, 35)], t[_f(b3, 36)],
+          t[_f(b3, 37)], t[_f(b3, 38)], t[_f(b3, 39)])  # fmt: skip
     filtered = sgn != 0.0
     # Each lane loop below loads its row's bounds and offsets from rb into locals itself: a helper taking rb
     # inlined per row costs a reference-count pair per row (measured), and loads inside the lane loop would be
@@ -212,17 +210,17 @@ def _tmrp_lanes(
     f_ri = np.uint64(_F_RI * LANE_PLANE)
     f_rj = np.uint64(_F_RJ * LANE_PLANE)
     if step == _REFERENCE:
-        va0, vb0, vc0 = t[_f(b0, _TSLOT, ts)] * sgn, t[_f(b0, _TSLOT + 1, ts)] * sgn, t[_f(b0, _TSLOT + 2, ts)] * sgn
-        va1, vb1, vc1 = t[_f(b1, _TSLOT, ts)] * sgn, t[_f(b1, _TSLOT + 1, ts)] * sgn, t[_f(b1, _TSLOT + 2, ts)] * sgn
-        va2, vb2, vc2 = t[_f(b2, _TSLOT, ts)] * sgn, t[_f(b2, _TSLOT + 1, ts)] * sgn, t[_f(b2, _TSLOT + 2, ts)] * sgn
-        va3, vb3, vc3 = t[_f(b3, _TSLOT, ts)] * sgn, t[_f(b3, _TSLOT + 1, ts)] * sgn, t[_f(b3, _TSLOT + 2, ts)] * sgn
+        va0, vb0, vc0 = t[_f(b0, _TSLOT)] * sgn, t[_f(b0, _TSLOT + 1)] * sgn, t[_f(b0, _TSLOT + 2)] * sgn
+        va1, vb1, vc1 = t[_f(b1, _TSLOT)] * sgn, t[_f(b1, _TSLOT + 1)] * sgn, t[_f(b1, _TSLOT + 2)] * sgn
+        va2, vb2, vc2 = t[_f(b2, _TSLOT)] * sgn, t[_f(b2, _TSLOT + 1)] * sgn, t[_f(b2, _TSLOT + 2)] * sgn
+        va3, vb3, vc3 = t[_f(b3, _TSLOT)] * sgn, t[_f(b3, _TSLOT + 1)] * sgn, t[_f(b3, _TSLOT + 2)] * sgn
         f_rv = np.uint64(_F_RV * LANE_PLANE)
         for r in range(yb - ya + 1):
-            rg, e1, e2, e3 = _records(rc, r, rs)
-            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
-            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
-            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
-            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
+            rg, e1, e2, e3 = _records(lane, r)
+            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
+            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
+            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1)], rb[_f(e2, 2)], rb[_f(e2, 3)], rb[_f(e2, 4)]
+            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             for k in range(n_lanes):
                 fk = float(k)
@@ -249,18 +247,18 @@ def _tmrp_lanes(
     for cc in range(n_ch):
         c = (cc + 1) % n_ch
         q = _TSLOT + 3 * c
-        va0, vb0, vc0 = t[_f(b0, q, ts)], t[_f(b0, q + 1, ts)], t[_f(b0, q + 2, ts)]
-        va1, vb1, vc1 = t[_f(b1, q, ts)], t[_f(b1, q + 1, ts)], t[_f(b1, q + 2, ts)]
-        va2, vb2, vc2 = t[_f(b2, q, ts)], t[_f(b2, q + 1, ts)], t[_f(b2, q + 2, ts)]
-        va3, vb3, vc3 = t[_f(b3, q, ts)], t[_f(b3, q + 1, ts)], t[_f(b3, q + 2, ts)]
+        va0, vb0, vc0 = t[_f(b0, q)], t[_f(b0, q + 1)], t[_f(b0, q + 2)]
+        va1, vb1, vc1 = t[_f(b1, q)], t[_f(b1, q + 1)], t[_f(b1, q + 2)]
+        va2, vb2, vc2 = t[_f(b2, q)], t[_f(b2, q + 1)], t[_f(b2, q + 2)]
+        va3, vb3, vc3 = t[_f(b3, q)], t[_f(b3, q + 1)], t[_f(b3, q + 2)]
         sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
         sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE)
         for r in range(yb - ya + 1):
-            rg, e1, e2, e3 = _records(rc, r, rs)
-            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
-            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
-            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
-            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
+            rg, e1, e2, e3 = _records(lane, r)
+            lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
+            lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
+            lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1)], rb[_f(e2, 2)], rb[_f(e2, 3)], rb[_f(e2, 4)]
+            lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             if step == _SUM_ALL and c == 0:
                 # V also keeps Σw, the count and the cells
@@ -333,17 +331,17 @@ def _tmrp_lanes(
                         st[f_n + p] = n
     if not track_best:
         return
-    fa0, fb0, fc0 = t[_f(b0, 31, ts)], t[_f(b0, 32, ts)], t[_f(b0, 33, ts)]
-    fa1, fb1, fc1 = t[_f(b1, 31, ts)], t[_f(b1, 32, ts)], t[_f(b1, 33, ts)]
-    fa2, fb2, fc2 = t[_f(b2, 31, ts)], t[_f(b2, 32, ts)], t[_f(b2, 33, ts)]
-    fa3, fb3, fc3 = t[_f(b3, 31, ts)], t[_f(b3, 32, ts)], t[_f(b3, 33, ts)]
+    fa0, fb0, fc0 = t[_f(b0, 31)], t[_f(b0, 32)], t[_f(b0, 33)]
+    fa1, fb1, fc1 = t[_f(b1, 31)], t[_f(b1, 32)], t[_f(b1, 33)]
+    fa2, fb2, fc2 = t[_f(b2, 31)], t[_f(b2, 32)], t[_f(b2, 33)]
+    fa3, fb3, fc3 = t[_f(b3, 31)], t[_f(b3, 32)], t[_f(b3, 33)]
     keep = step == _KEEP
     for r in range(yb - ya + 1):
-        rg, e1, e2, e3 = _records(rc, r, rs)
-        lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1, rs)], rb[_f(rg, 2, rs)], rb[_f(rg, 3, rs)], rb[_f(rg, 4, rs)]
-        lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1, rs)], rb[_f(e1, 2, rs)], rb[_f(e1, 3, rs)], rb[_f(e1, 4, rs)]
-        lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1, rs)], rb[_f(e2, 2, rs)], rb[_f(e2, 3, rs)], rb[_f(e2, 4, rs)]
-        lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1, rs)], rb[_f(e3, 2, rs)], rb[_f(e3, 3, rs)], rb[_f(e3, 4, rs)]
+        rg, e1, e2, e3 = _records(lane, r)
+        lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
+        lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
+        lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1)], rb[_f(e2, 2)], rb[_f(e2, 3)], rb[_f(e2, 4)]
+        lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
         base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
         for k in range(n_lanes):
             fk = float(k)
@@ -487,9 +485,9 @@ def _tmrp_lane_pass(
                         continue
                     if kind == 1.0:
                         _tmrp_lanes(
-                            tb, c, QUAD_LANES, int(qb[QB_X0 * QUAD_LANES + c]), int(qb[QB_X1 * QUAD_LANES + c]),
+                            tb, c, int(qb[QB_X0 * QUAD_LANES + c]), int(qb[QB_X1 * QUAD_LANES + c]),
                             int(qb[QB_YA * QUAD_LANES + c]), int(qb[QB_YB * QUAD_LANES + c]), y0, xt0, float(j * ws + i),
-                            step, sgn, track_best, st, rbb, c, QUAD_LANES,
+                            step, sgn, track_best, st, rbb,
                         )  # fmt: skip
                         continue
                 n, cu0, cu1 = _valid_corners(u, j, i, idx)
@@ -505,8 +503,7 @@ def _tmrp_lane_pass(
                     x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
                     if x0 <= x1:
                         _tmrp_lanes(
-                            t_flat, lane0, QUAD_LANES, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st,
-                            rb_flat, lane0, QUAD_LANES,
+                            t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
                         )  # fmt: skip
                     continue
                 n_tri = 0
@@ -533,8 +530,7 @@ def _tmrp_lane_pass(
                     yb = max(yb, ti[s, 3])
                 _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
                 _tmrp_lanes(
-                    t_flat, lane0, QUAD_LANES, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
-                    lane0, QUAD_LANES,
+                    t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
                 )  # fmt: skip
 
 

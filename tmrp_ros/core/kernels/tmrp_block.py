@@ -222,8 +222,9 @@ def _block_lane_fields(
     The fields of tb (see _tmrp_block) that _tmrp_block's lane loop leaves, for _SUM_ALL.
 
     The barycentrics' x coefficients from qb, the channel values and, with track_best, the corners' flat indices (a
-    function of its own: these stores at runtime offsets kept the set-up's lane loop from vectorizing). The corners' rows and columns (fields 34-39) are left as they are: only the _REFERENCE and _KEEP steps, which
-    do not use the block set-up, read them (tb starts zeroed).
+    function of its own: these stores at runtime offsets kept the set-up's lane loop from vectorizing). The corners'
+    rows and columns (fields 34-39) are left as they are: only the _REFERENCE and _KEEP steps, which do not use the
+    block set-up, read them (tb starts zeroed).
     """
     tw = tb.shape[0] // (4 * QUAD_LANES)
     ws = vals.shape[2]

@@ -165,6 +165,36 @@ def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: 
         np.testing.assert_array_equal(got[c], want)
 
 
+@numba.njit(cache=False)
+def _rounded(x: np.ndarray, out: np.ndarray) -> None:
+    for k in range(x.shape[0]):
+        out[k] = zbuffer_channels._round_half_up(x[k])
+
+
+def test_float32_rounding_has_the_bits_of_float64_rounding() -> None:
+    """
+    _divide_store's float32 round half up equals floor(float64(x) + 0.5) on every float32 the integer stores can
+    keep: the halves and their float32 neighbours up to 70000, 0.49999997 (float32 x + 0.5 rounds it to 1.0), and
+    random values and bit patterns; below 0 it gives at most 0, as the stores read it.
+    """
+    rng = np.random.default_rng(3)
+    halves = (np.arange(-10, 70000, dtype=np.float64) + 0.5).astype(np.float32)
+    x = np.concatenate([
+        halves, np.nextafter(halves, np.float32(np.inf)), np.nextafter(halves, np.float32(-np.inf)),
+        np.array([0.49999997, 0.50000006, 0.0, -0.0, 1e-30, -0.49999997, 65535.5, 255.5], np.float32),
+        rng.uniform(-2.0, 70000.0, 200_000).astype(np.float32),
+        rng.integers(0, 2**32, 200_000, dtype=np.uint64).astype(np.uint32).view(np.float32),
+    ])  # fmt: skip
+    x = x[np.isfinite(x) & (np.abs(x) < 2.0**23)]
+    got = np.empty_like(x)
+    _rounded(x, got)
+    want = np.floor(x.astype(np.float64) + 0.5)
+    keep = x >= 0.0
+    np.testing.assert_array_equal(got[keep], want[keep])
+    assert (got[~keep] <= 0.0).all()
+    assert got[x == np.float32(0.49999997)][0] == 0.0
+
+
 LENSES = {
     'none': (),
     'plumb_bob': (0.1, -0.05, 0.001, 0.002, 0.01),

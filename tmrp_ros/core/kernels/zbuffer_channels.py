@@ -542,6 +542,27 @@ OUT_UINT16 = 1
 OUT_UINT8 = 2
 
 
+@njit(cache=True, nogil=True, inline='always')
+def _round_half_up(x: np.float32) -> np.float32:
+    """
+    floor(x + 0.5) of a float32 x, exactly, in float32 steps: the float64 floor(float64(x) + 0.5), the same bits.
+
+    x - floor(x) is exact for x >= 0 (Sterbenz), so the result is floor(x) + 1 where that fraction is at least 0.5;
+    float32 x + 0.5 would not be exact (0.49999997 + 0.5 rounds to 1.0). For x < 0 the result is <= 0, which is all
+    the integer stores read of it; NaN stays NaN and inf inf. Float32 lanes are twice as wide as float64 ones.
+    """
+    r = np.floor(x)
+    return r + np.float32(1.0) if x - r >= np.float32(0.5) else r
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _stored(value: np.float32, iz: np.float32, top: np.float32) -> np.int32:
+    """An integer output's value: value rounded half up, 0 where the pixel is empty (iz 0) or it is outside [0, top]."""
+    r = _round_half_up(value)
+    zero = np.float32(0.0)
+    return np.int32(r if (iz > zero) & (r >= zero) & (r <= top) else zero)
+
+
 @njit(cache=True, nogil=True, error_model='numpy')
 def _divide_store(
     izbuf: np.ndarray,
@@ -558,42 +579,54 @@ def _divide_store(
     A band's channels into their outputs: c = (c/Z) / (1/Z) for linear ones, as divide_linear, then each in its dtype.
 
     chan (C, rows, W) float32 holds c/Z (c for nearest channels, and where a footprint wrote: there izbuf is 1.0),
-    row 0 = target row y0, as izbuf's; NaN where izbuf is 0. Integers are rounded half up in float64 (np.floor:
-    math.floor's int64 kept the loops scalar), 0 where empty or out of range (the bits of _edges.finish_plane). One
-    branch-free, vectorized pass per row and channel; then izbuf's rows are cleared for the thread's next band.
+    row 0 = target row y0, as izbuf's; NaN where izbuf is 0. Integers are rounded half up (_round_half_up: float32
+    steps with the bits of float64 ones), 0 where empty or out of range (the bits of _edges.finish_plane). One
+    branch-free, vectorized pass per row and channel (a nearest channel's own: no division by 1); then izbuf's rows
+    are cleared for the thread's next band.
     """
     width = chan.shape[2]
     nan = np.float32(math.nan)
-    one = np.float32(1.0)
+    zero = np.float32(0.0)
     for c in range(chan.shape[0]):
         uc = np.uint64(c)
         kind = out_slot[c, 0]
         uk = np.uint64(out_slot[c, 1])
         linear = not nearest[c]
-        top = 65535.0 if kind == OUT_UINT16 else 255.0
+        top = np.float32(65535.0 if kind == OUT_UINT16 else 255.0)
         for y in range(y0, y1 + 1):
             uy = np.uint64(y)
             ur = np.uint64(y - y0)
             if kind == OUT_FLOAT32:
-                for x in range(width):
-                    ux = np.uint64(x)
-                    iz = izbuf[ur, ux]
-                    out_f32[uk, uy, ux] = chan[uc, ur, ux] / (iz if linear else one) if iz > 0.0 else nan
+                if linear:
+                    for x in range(width):
+                        ux = np.uint64(x)
+                        iz = izbuf[ur, ux]
+                        out_f32[uk, uy, ux] = chan[uc, ur, ux] / iz if iz > zero else nan
+                else:
+                    for x in range(width):
+                        ux = np.uint64(x)
+                        out_f32[uk, uy, ux] = chan[uc, ur, ux] if izbuf[ur, ux] > zero else nan
                 continue
             if kind == OUT_UINT16:
+                if linear:
+                    for x in range(width):
+                        ux = np.uint64(x)
+                        iz = izbuf[ur, ux]
+                        out_u16[uk, uy, ux] = np.uint16(_stored(chan[uc, ur, ux] / iz, iz, top))
+                else:
+                    for x in range(width):
+                        ux = np.uint64(x)
+                        out_u16[uk, uy, ux] = np.uint16(_stored(chan[uc, ur, ux], izbuf[ur, ux], top))
+                continue
+            if linear:
                 for x in range(width):
                     ux = np.uint64(x)
                     iz = izbuf[ur, ux]
-                    r = np.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
-                    ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
-                    out_u16[uk, uy, ux] = np.uint16(np.int32(r if ok else 0.0))
-                continue
-            for x in range(width):
-                ux = np.uint64(x)
-                iz = izbuf[ur, ux]
-                r = np.floor(float(chan[uc, ur, ux] / (iz if linear else one)) + 0.5)
-                ok = (iz > 0.0) & (r >= 0.0) & (r <= top)
-                out_u8[uk, uy, ux] = np.uint8(np.int32(r if ok else 0.0))
+                    out_u8[uk, uy, ux] = np.uint8(_stored(chan[uc, ur, ux] / iz, iz, top))
+            else:
+                for x in range(width):
+                    ux = np.uint64(x)
+                    out_u8[uk, uy, ux] = np.uint8(_stored(chan[uc, ur, ux], izbuf[ur, ux], top))
     for y in range(y1 - y0 + 1):
         for x in range(width):
             izbuf[np.uint64(y), np.uint64(x)] = 0.0

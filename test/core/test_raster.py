@@ -101,6 +101,7 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     per-triangle channel path: ties, steep triangles (ratio inf with depths that vary a lot), cells larger than the
     block pass, invalid corners, the border, a target narrower than the lanes (cell by cell). Linear channels only,
     cells of at most NARROW_LANES columns take the narrow row passes, also at the right border (window clamped).
+    A nearest channel of patches of one value: cells whose corners agree skip the vertex weights.
     """
     rng = np.random.default_rng(100 + seed)
     height, width = size
@@ -117,6 +118,8 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     vals = rng.random((4, hs, ws)).astype(np.float32) * 1000
     vals[1] -= 500.0  # signed values: the c/Z plane crosses zero
     nearest = np.array([False, False, True, False] if seed % 2 else [False, True, False, True])
+    # a label-like nearest channel: patches of one value (their cells take the one-value pass), borders between
+    vals[2 if seed % 2 else 1] = ((ii // 4 + jj // 3) % 3 * 7.0).astype(np.float32)
     if linear_only:
         nearest[:] = False
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (height, width), ratio)

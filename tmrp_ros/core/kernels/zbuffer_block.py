@@ -23,6 +23,7 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
     CELL_LANES,
     STEEP_RATIO,
     _cell_general,
+    _lane_p,
     _row_start,
     _z_setup,
 )
@@ -456,7 +457,6 @@ def _draw_block(
     width = izbuf.shape[1]
     n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs)
     _block_rows(bs, n_rows, n, rows)
-    zero = np.float32(0.0)
     for c in range(n):
         kind = bs[_CELL * BLOCK + c]
         if kind == 0.0:
@@ -487,7 +487,7 @@ def _draw_block(
             e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
             for k in range(CELL_LANES):
                 fk = np.float32(k)
-                p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                 ux = np.uint64(xw + k)
                 izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))

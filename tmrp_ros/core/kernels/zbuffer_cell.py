@@ -53,6 +53,18 @@ def _row_start(g00: float, gy: float, gx: float, fy: float, x0: float) -> tuple[
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _lane_p(fk: float, g: float, e: float, gx: float, d: float, lo: float, hi: float) -> float:
+    """
+    A row pass's float32 1/Z at lane fk of a triangle's row, 0 outside the row's bounds lo..hi.
+
+    The row's split start g + e stepped by gx over fk + d columns (d: the lane window's offset from the triangle's
+    first column). All float32 (numba types it by its arguments); scalars only, so that the lane loops calling it stay
+    vectorized.
+    """
+    return g + (e + gx * (fk + d)) if (fk >= lo) & (fk <= hi) else np.float32(0.0)
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _z_setup(
     ax: float, ay: float, az: float, bx: float, by: float, bz: float, cx: float, cy: float, cz: float
 ) -> tuple[
@@ -366,7 +378,6 @@ def _draw_cell_z(
     gx2 = np.float32(t[q, 17])
     d1 = np.float32(xw - ti[0, 0])
     d2 = np.float32(xw - ti[q, 0])
-    zero = np.float32(0.0)
     for r in range(yb - ya + 1):
         uy = np.uint64(ya - y0 + r)
         lo1 = rb[r]
@@ -379,8 +390,8 @@ def _draw_cell_z(
         e2 = rb[7 * CELL_ROWS + r]
         for k in range(CELL_LANES):
             fk = np.float32(k)
-            p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-            p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+            p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+            p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
             p = max(p1, p2)
             ux = np.uint64(xw + k)
             izbuf[uy, ux] = max(izbuf[uy, ux], p)

@@ -46,6 +46,7 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
     _cell_rows,
     _cell_slots,
     _draw_slots,
+    _lane_p,
     _row_start,
     _triangle_corners,
     _z_setup,
@@ -84,9 +85,19 @@ def _block_corners(ext: np.ndarray, vals: np.ndarray, ch: int, j: int, i0: int, 
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
-def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> None:
-    """A nearest channel: both triangles' three vertex values (of _block_corners, in index order) into qrows 0..5."""
+def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> bool:
+    """
+    A nearest channel: both triangles' three vertex values (of _block_corners, in index order) into qrows 0..5.
+
+    Returns whether some lane's corners differ (only such cells need the vertex weights, _block_wrows).
+    """
+    differ = False
     for c in range(n):
+        differ |= not (
+            (ext[_Q * BLOCK + c] == ext[(_Q + 1) * BLOCK + c])
+            & (ext[_Q * BLOCK + c] == ext[(_Q + 2) * BLOCK + c])
+            & (ext[_Q * BLOCK + c] == ext[(_Q + 3) * BLOCK + c])
+        )
         v0 = ext[_Q * BLOCK + c]
         v1 = ext[(_Q + 1) * BLOCK + c]
         v2 = ext[(_Q + 2) * BLOCK + c]
@@ -99,6 +110,7 @@ def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> None:
         qrows[3 * BLOCK + c] = np.float32(va)
         qrows[4 * BLOCK + c] = np.float32(vb)
         qrows[5 * BLOCK + c] = np.float32(vc)
+    return differ
 
 
 @njit(cache=True, nogil=True, error_model='numpy')
@@ -248,20 +260,18 @@ def _block_channels(
     n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, not mixed)
     _block_rows(bs, n_rows, n, rows)
     _block_base(ext, bs, n)
-    any_nearest = False
+    need_weights = False
     for ch in range(n_ch):
         _block_corners(ext, vals, ch, j, i0, n)
         chan_rows = qrows[ch * _QROWS * BLOCK : (ch + 1) * _QROWS * BLOCK]
         if mixed and nearest[ch]:
-            _block_qvalues(ext, n, chan_rows)
-            any_nearest = True
+            need_weights |= _block_qvalues(ext, n, chan_rows)
         else:
             _block_qplanes(ext, n)
             _block_qrows(ext, n_rows, n, chan_rows)
-    if any_nearest:
+    if need_weights:
         _block_wrows(ext, n_rows, n, wrows)
     last_nearest = mixed and nearest[n_ch - 1]
-    zero = np.float32(0.0)
     for c in range(n):
         kind = bs[_CELL * BLOCK + c]
         if kind == 0.0:
@@ -294,6 +304,22 @@ def _block_channels(
             for ch in range(n_ch):
                 uch = np.uint64(ch)
                 if mixed and nearest[ch]:
+                    qv = np.uint64(ch * _QROWS * BLOCK + c)
+                    v1a, v1b, v1c = qrows[qv], qrows[qv + np.uint64(BLOCK)], qrows[qv + np.uint64(2 * BLOCK)]
+                    v2a = qrows[qv + np.uint64(3 * BLOCK)]
+                    v2b = qrows[qv + np.uint64(4 * BLOCK)]
+                    v2c = qrows[qv + np.uint64(5 * BLOCK)]
+                    if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):
+                        # one value per triangle (a label's inside): whichever vertex weighs most, the pick is it
+                        for k in range(lanes):
+                            fk = np.float32(k)
+                            p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                            p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
+                            ux = np.uint64(xw + k)
+                            old = izbuf[uy, ux]
+                            cur = v1a if p1 > old else cbuf[uch, uy, ux]
+                            cbuf[uch, uy, ux] = v2a if p2 > _fmax(old, p1) else cur
+                        continue
                     # each triangle's weights' x terms and vertex factors (_draw_z's pa, pb, pc)
                     wx1a, wx1b, wx1c = ext[10 * BLOCK + c], ext[11 * BLOCK + c], ext[12 * BLOCK + c]
                     iz1a, iz1b, iz1c = ext[BLOCK + c], ext[2 * BLOCK + c], ext[3 * BLOCK + c]
@@ -304,11 +330,6 @@ def _block_channels(
                         ext[(_EXT + 2) * BLOCK + c],
                         ext[(_EXT + 3) * BLOCK + c],
                     )
-                    qv = np.uint64(ch * _QROWS * BLOCK + c)
-                    v1a, v1b, v1c = qrows[qv], qrows[qv + np.uint64(BLOCK)], qrows[qv + np.uint64(2 * BLOCK)]
-                    v2a = qrows[qv + np.uint64(3 * BLOCK)]
-                    v2b = qrows[qv + np.uint64(4 * BLOCK)]
-                    v2c = qrows[qv + np.uint64(5 * BLOCK)]
                     r1a = wrows[at]
                     r1b = wrows[at + np.uint64(FAST_ROWS * BLOCK)]
                     r1c = wrows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
@@ -317,8 +338,8 @@ def _block_channels(
                     r2c = wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
                     for k in range(lanes):
                         fk = np.float32(k)
-                        p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                        p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                        p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                        p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                         ux = np.uint64(xw + k)
                         fx = fxw + float(k)
                         pa = (r1a + wx1a * fx) * iz1a
@@ -345,8 +366,8 @@ def _block_channels(
                 if ch < n_ch - 1:
                     for k in range(lanes):
                         fk = np.float32(k)
-                        p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                        p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                        p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                        p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                         ux = np.uint64(xw + k)
                         old = izbuf[uy, ux]
                         cur = cbuf[uch, uy, ux]
@@ -355,8 +376,8 @@ def _block_channels(
                     continue
                 for k in range(lanes):  # the last channel, and the row's 1/Z
                     fk = np.float32(k)
-                    p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                    p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                    p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                    p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                     ux = np.uint64(xw + k)
                     old = izbuf[uy, ux]
                     best = _fmax(old, p1)
@@ -367,8 +388,8 @@ def _block_channels(
             if last_nearest:  # the row's 1/Z on its own (with a linear last channel, in its pass)
                 for k in range(lanes):
                     fk = np.float32(k)
-                    p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                    p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                    p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                    p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                     ux = np.uint64(xw + k)
                     izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
 
@@ -456,7 +477,6 @@ def _draw_cell_q(
     gx2 = np.float32(t[q, 17])
     d1 = np.float32(xw - ti[0, 0])
     d2 = np.float32(xw - ti[q, 0])
-    zero = np.float32(0.0)
     for r in range(yb - ya + 1):
         uy = np.uint64(ya - y0 + r)
         fy = float(ya + r)
@@ -476,8 +496,8 @@ def _draw_cell_q(
             uch = np.uint64(ch)
             for k in range(CELL_LANES):
                 fk = np.float32(k)
-                p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-                p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+                p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                 ux = np.uint64(xw + k)
                 old = izbuf[uy, ux]
                 cur = cbuf[uch, uy, ux]
@@ -485,8 +505,8 @@ def _draw_cell_q(
                 cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > _fmax(old, p1) else cur
         for k in range(CELL_LANES):
             fk = np.float32(k)
-            p1 = g1 + (e1 + gx1 * (fk + d1)) if (fk >= lo1) & (fk <= hi1) else zero
-            p2 = g2 + (e2 + gx2 * (fk + d2)) if (fk >= lo2) & (fk <= hi2) else zero
+            p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+            p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
             ux = np.uint64(xw + k)
             izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
 

@@ -249,10 +249,11 @@ def _block_channels(
 
     Per row of a cell, a pass per channel (before the row's 1/Z is updated: a triangle's c/Z is kept where its
     1/Z beats the pixel's, a at the old value, b at the better of old and a's, so the first writer wins ties as
-    in _draw_z), then the 1/Z pass of _draw_block, in CELL_LANES lanes or, without a nearest channel for a cell of at
-    most NARROW_LANES columns, NARROW_LANES (the same values). A nearest channel (only with mixed, a constant where
-    _draw_block_channels inlines this) takes the value of the vertex with the largest perspective-correct weight,
-    _draw_z's pick in float64 lanes. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
+    in _draw_z); the last channel's pass also updates the row's 1/Z as _draw_block does. In CELL_LANES lanes or,
+    without a nearest channel for a cell of at most NARROW_LANES columns, NARROW_LANES (the same values). A nearest
+    channel (only with mixed, a constant where _draw_block_channels inlines this) takes the value of the vertex with
+    the largest perspective-correct weight, _draw_z's pick in float64 lanes; where the cell's corners agree it takes
+    their one value without the weights. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
     are scratch. The cells the block pass does not take go through _cell_linear.
     """
     width = izbuf.shape[1]
@@ -271,7 +272,6 @@ def _block_channels(
             _block_qrows(ext, n_rows, n, chan_rows)
     if need_weights:
         _block_wrows(ext, n_rows, n, wrows)
-    last_nearest = mixed and nearest[n_ch - 1]
     for c in range(n):
         kind = bs[_CELL * BLOCK + c]
         if kind == 0.0:
@@ -304,6 +304,7 @@ def _block_channels(
             for ch in range(n_ch):
                 uch = np.uint64(ch)
                 if mixed and nearest[ch]:
+                    last = ch == n_ch - 1  # the row's 1/Z in this pass too (a select: the loop stays vectorized)
                     qv = np.uint64(ch * _QROWS * BLOCK + c)
                     v1a, v1b, v1c = qrows[qv], qrows[qv + np.uint64(BLOCK)], qrows[qv + np.uint64(2 * BLOCK)]
                     v2a = qrows[qv + np.uint64(3 * BLOCK)]
@@ -317,8 +318,10 @@ def _block_channels(
                             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                             ux = np.uint64(xw + k)
                             old = izbuf[uy, ux]
+                            best = _fmax(old, p1)
                             cur = v1a if p1 > old else cbuf[uch, uy, ux]
-                            cbuf[uch, uy, ux] = v2a if p2 > _fmax(old, p1) else cur
+                            cbuf[uch, uy, ux] = v2a if p2 > best else cur
+                            izbuf[uy, ux] = _fmax(best, p2) if last else old
                         continue
                     # each triangle's weights' x terms and vertex factors (_draw_z's pa, pb, pc)
                     wx1a, wx1b, wx1c = ext[10 * BLOCK + c], ext[11 * BLOCK + c], ext[12 * BLOCK + c]
@@ -351,9 +354,11 @@ def _block_channels(
                         pc = (r2c + wx2c * fx) * iz2c
                         n2 = v2a if (pa >= pb) & (pa >= pc) else (v2b if pb >= pc else v2c)
                         old = izbuf[uy, ux]
+                        best = _fmax(old, p1)
                         cur = cbuf[uch, uy, ux]
                         cur = n1 if p1 > old else cur
-                        cbuf[uch, uy, ux] = n2 if p2 > _fmax(old, p1) else cur
+                        cbuf[uch, uy, ux] = n2 if p2 > best else cur
+                        izbuf[uy, ux] = _fmax(best, p2) if last else old
                     continue
                 qa = np.uint64(ch * _QROWS * BLOCK) + at
                 qg1 = qrows[qa]
@@ -385,13 +390,6 @@ def _block_channels(
                     cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
                     cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > best else cur
                     izbuf[uy, ux] = _fmax(best, p2)
-            if last_nearest:  # the row's 1/Z on its own (with a linear last channel, in its pass)
-                for k in range(lanes):
-                    fk = np.float32(k)
-                    p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
-                    p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
-                    ux = np.uint64(xw + k)
-                    izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')

@@ -12,7 +12,7 @@ import pytest
 from tmrp_ros.core import CameraModel, Registration, RigidTransform
 from tmrp_ros.core import synthetic as syn
 from tmrp_ros.core.backends import MeshBackend, _finish_channel
-from tmrp_ros.core.kernels import footprints, zbuffer, zbuffer_channels
+from tmrp_ros.core.kernels import channel_stores, footprints, zbuffer, zbuffer_channels
 from tmrp_ros.core.tmrp import band_rows_for
 
 
@@ -81,7 +81,7 @@ def _with_channels(
         kernel(*args, *footprints.NO_FOOTPRINTS)
         return out, chan_out
     band_q = np.full((threads, n_ch, band_rows, width), 7.0, np.float32)  # not cleared: only won pixels are read
-    slots = np.stack([np.full(n_ch, zbuffer_channels.OUT_FLOAT32), np.arange(n_ch)], axis=1)
+    slots = np.stack([np.full(n_ch, channel_stores.OUT_FLOAT32), np.arange(n_ch)], axis=1)
     no_ints = (np.empty((0, 0, 0), np.uint16), np.empty((0, 0, 0), np.uint8))
     lanes = (u, v, z, vals, nearest, ratio, band_rows, threads, band_izbuf, band_q, slots, chan_out, *no_ints)
     zbuffer_channels.raster_zbuffer_channels(*lanes, no_mm, out, *footprints.NO_FOOTPRINTS)
@@ -152,8 +152,8 @@ def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: 
     nearest = np.array([False, True, False, True])
     _, planes = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (height, width), ratio)
     band_rows, threads = band_rows_for(height)
-    slots = np.array([[zbuffer_channels.OUT_UINT16, 0], [zbuffer_channels.OUT_UINT16, 1],
-                      [zbuffer_channels.OUT_UINT8, 0], [zbuffer_channels.OUT_UINT8, 1]])  # fmt: skip
+    slots = np.array([[channel_stores.OUT_UINT16, 0], [channel_stores.OUT_UINT16, 1],
+                      [channel_stores.OUT_UINT8, 0], [channel_stores.OUT_UINT8, 1]])  # fmt: skip
     out_u16 = np.full((2, height, width), 7, np.uint16)
     out_u8 = np.full((2, height, width), 7, np.uint8)
     zbuffer_channels.raster_zbuffer_channels(
@@ -171,7 +171,7 @@ def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: 
 @numba.njit(cache=False)
 def _rounded(x: np.ndarray, out: np.ndarray) -> None:
     for k in range(x.shape[0]):
-        out[k] = zbuffer_channels._round_half_up(x[k])
+        out[k] = channel_stores._round_half_up(x[k])
 
 
 def test_float32_rounding_has_the_bits_of_float64_rounding() -> None:

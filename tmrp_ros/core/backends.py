@@ -26,7 +26,7 @@ import numpy as np
 
 from tmrp_ros.core.errors import CalibrationError, InputError
 from tmrp_ros.core.k4a_lens import K4aIntrinsics, xy_table
-from tmrp_ros.core.kernels import _edges, footprints, splat, vertices, zbuffer, zbuffer_channels
+from tmrp_ros.core.kernels import _edges, channel_stores, footprints, splat, vertices, zbuffer, zbuffer_channels
 from tmrp_ros.core.kernels import k4a as k4a_kernels
 from tmrp_ros.core.tmrp import TmrpScratch, band_rows_for
 
@@ -468,9 +468,9 @@ BACKENDS: dict[str, type[Backend]] = {
 
 #: The kernel's channel outputs per dtype (zbuffer_channels.OUT_*); any other dtype gets a float32 plane.
 _NATIVE_OUTPUTS: dict[np.dtype[Any], int] = {
-    np.dtype(np.float32): zbuffer_channels.OUT_FLOAT32,
-    np.dtype(np.uint16): zbuffer_channels.OUT_UINT16,
-    np.dtype(np.uint8): zbuffer_channels.OUT_UINT8,
+    np.dtype(np.float32): channel_stores.OUT_FLOAT32,
+    np.dtype(np.uint16): channel_stores.OUT_UINT16,
+    np.dtype(np.uint8): channel_stores.OUT_UINT8,
 }
 _STACK_DTYPES = (np.float32, np.uint16, np.uint8)  # in OUT_* order
 
@@ -487,7 +487,7 @@ def _channel_outputs(
     slots = np.empty((len(dtypes), 2), np.int64)
     counts = [0, 0, 0]
     for c, dtype in enumerate(dtypes):
-        kind = _NATIVE_OUTPUTS.get(np.dtype(dtype), zbuffer_channels.OUT_FLOAT32)
+        kind = _NATIVE_OUTPUTS.get(np.dtype(dtype), channel_stores.OUT_FLOAT32)
         slots[c] = kind, counts[kind]
         counts[kind] += 1
     stacks = tuple(np.empty((n, height, width), dt) for n, dt in zip(counts, _STACK_DTYPES, strict=True))

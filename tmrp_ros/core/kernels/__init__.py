@@ -3,7 +3,8 @@
 """
 numba kernels, a module per method.
 
-:mod:`.vertices` (the vertex pass all methods but k4a share), :mod:`.zbuffer`, :mod:`.splat`, :mod:`.tmrp_setup`,
+:mod:`.vertices` (the vertex pass all methods but k4a share), :mod:`.zbuffer` (with :mod:`.zbuffer_block`,
+:mod:`.zbuffer_cell`, :mod:`.zbuffer_channels` and :mod:`.channel_stores`), :mod:`.splat`, :mod:`.tmrp_setup`,
 :mod:`.tmrp_block` and :mod:`.tmrp` (TMRP), :mod:`.k4a` (the Azure Kinect SDK's algorithm), and :mod:`._edges`, what the rasterizers
 share (mesh, edge functions, row bounds, bands, finishing).
 

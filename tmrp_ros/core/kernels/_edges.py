@@ -187,7 +187,7 @@ def _finish_rows(
     izbuf row 0 is target row y0. The conversion is float32 (izbuf's precision) and branch-free, so it vectorizes;
     1/0 = inf falls out of range. Channel planes get NaN where no surface was drawn. With clear, the rows are left
     cleared (0) for the next band: the kernels clear each thread's buffer once and then only here (or, without
-    clear, in zbuffer_channels._divide_store).
+    clear, in channel_stores._divide_store).
     """
     width = izbuf.shape[1]
     n_ch = chan_out.shape[0]

@@ -9,10 +9,9 @@ each cell's triangles together in fixed-width vector passes; a cell the block pa
 wider than it) goes through the cell pass or triangle by triangle (:func:`.zbuffer_cell._cell_general`), and with
 channels every cell does (its per-triangle channel path, the reference the tests hold :mod:`.zbuffer_channels` to);
 all paths give the same bits. A linear channel is drawn as its c/Z plane and divided by 1/Z per band
-(:func:`.zbuffer_cell.divide_linear` here, ``_divide_store`` there). The backend sends every set of channels to
-:func:`.zbuffer_channels.raster_zbuffer_channels`, which draws them in the block pass's lanes and writes each in its
-own dtype per band. Mesh, edge and band
-conventions: :mod:`._edges`.
+(:func:`.zbuffer_cell.divide_linear` here, :func:`.channel_stores._divide_store` there). The backend sends every set
+of channels to :func:`.zbuffer_channels.raster_zbuffer_channels`, which draws them in the block pass's lanes and writes
+each in its own dtype per band. Mesh, edge and band conventions: :mod:`._edges`.
 """
 
 from __future__ import annotations

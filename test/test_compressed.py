@@ -4,7 +4,11 @@
 
 from __future__ import annotations
 
+import os
 import struct
+import subprocess
+import sys
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -20,6 +24,9 @@ from tmrp_ros.ros.compressed import (
     encode_compressed_depth,
 )
 from tmrp_ros.ros.rvl import rvl_decode, rvl_encode
+
+if TYPE_CHECKING:
+    from pathlib import Path
 
 
 def _depth_mm() -> np.ndarray:
@@ -59,6 +66,28 @@ def test_rvl_truncated_and_overlong_streams_raise() -> None:
         rvl_decode(stream, 10, 10)
     with pytest.raises(EncodingError):
         rvl_decode(b'\xff' * 64, 100, 100)  # endless continuation bits: a code too long
+
+
+def test_rvl_warm_up_covers_message_and_bag_payloads(tmp_path: Path) -> None:
+    """
+    After warm_up_rvl the decoder is compiled for a message's payload (rclpy's array.array: writable) and a bag's
+    (bytes: read-only), which numba types apart: a live node compiles nothing at its first compressed frame. In a
+    fresh process and cache, so that no earlier decode here has compiled either.
+    """
+    code = (
+        'import array, numpy as np\n'
+        'from tmrp_ros.ros import rvl\n'
+        'rvl.warm_up_rvl()\n'
+        'n = len(rvl._decode.signatures)\n'
+        'img = np.array([[0, 3, 0, 7, 9, 0]], np.uint16)\n'
+        "msg = np.frombuffer(array.array('B', rvl.rvl_encode(img)), np.uint8)\n"
+        'assert (rvl.rvl_decode(msg, 1, 6) == img).all() and (rvl.rvl_decode(rvl.rvl_encode(img), 1, 6) == img).all()\n'
+        'print(n, len(rvl._decode.signatures))\n'
+    )
+    env = {**os.environ, 'NUMBA_CACHE_DIR': str(tmp_path)}
+    out = subprocess.run([sys.executable, '-c', code], env=env, capture_output=True, text=True, check=True, timeout=300)
+    n_warm, n_after = out.stdout.split()
+    assert n_warm == n_after == '2', out.stdout
 
 
 # ------------------------------------------------------------------------------------------------ compressedDepth

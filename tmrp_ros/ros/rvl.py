@@ -185,6 +185,14 @@ def rvl_decode(payload: bytes | memoryview | NDArray[np.uint8], height: int, wid
 
 
 def warm_up_rvl() -> None:
-    """Compile (or load from numba's cache) the encoder and decoder, so the first compressed frame is not slow."""
+    """
+    Compile (or load from numba's cache) the encoder and decoder, so the first compressed frame is not slow.
+
+    The decoder twice: numba compiles a kernel apart for a read-only array, and a payload in bytes (a bag's) is
+    read-only where a message's (rclpy's array.array) is writable; warming only the first left a live node to compile
+    the second at its first frame (seconds on a slow host, while the frames behind it were superseded).
+    """
     sample = np.array([[0, 3, 0, 7]], np.uint16)
-    rvl_decode(rvl_encode(sample), 1, 4)
+    payload = rvl_encode(sample)
+    rvl_decode(payload, 1, 4)
+    rvl_decode(np.frombuffer(bytearray(payload), np.uint8), 1, 4)

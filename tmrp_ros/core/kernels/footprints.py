@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core._lens import distort, distort_rational
+from tmrp_ros.core.kernels._select import opaque
 from tmrp_ros.core.kernels.vertices import _normalized, _pixel, _rigid
 
 if TYPE_CHECKING:
@@ -383,7 +384,7 @@ def _footprint_row(
         for x in range(x0, x1 + 1):
             ux = np.uint64(x)
             izp = izs if flat else izr + gx * float(x)
-            e32 = out_m[uy, ux]
+            e32 = opaque(out_m[uy, ux])  # a plain store, see _select
             write = (izp > 0.0) & (math.isnan(e32) | (float(e32) * izp > grow))
             out_m[uy, ux] = np.float32(zs if flat else 1.0 / izp) if write else e32
             wrote[np.uint64(x - x0)] = write

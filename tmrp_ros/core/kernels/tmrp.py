@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core.kernels._edges import BLOCK, FILTER_MAX, FILTER_MIN, _block_ranges, _convert
+from tmrp_ros.core.kernels._select import opaque, select
 from tmrp_ros.core.kernels.tmrp_block import (
     QB_FIELDS,
     QB_KIND,
@@ -227,9 +228,9 @@ def _tmrp_lanes(
                 fx = fx0 + fk
                 p = base + np.uint64(k)
                 marked = st[f_mark + p] > 0.0
-                rv = st[f_rv + p]
-                ri = st[f_ri + p]
-                rj = st[f_rj + p]
+                rv = opaque(st[f_rv + p])  # opaque: plain stores where a value may be stored back, see _select
+                ri = opaque(st[f_ri + p])
+                rj = opaque(st[f_rj + p])
                 # V * sgn (exact): the first min of it is the first min (max) of V
                 i0, la, lb, lc, _ = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
                 rv, ri, rj = _lane_ref(i0 & marked, la, lb, lc, la * va0 + lb * vb0 + lc * vc0, k0, rv, ri, rj)
@@ -277,9 +278,9 @@ def _tmrp_lanes(
                     sw, sv, n = _lane_sum(i2, w, la * va2 + lb * vb2 + lc * vc2, sw, sv, n)
                     i3, la, lb, lc, w = _lane(fk, fx, lo3, hi3, ca3, ba3, cb3, bb3, cc3, bc3)
                     sw, sv, n = _lane_sum(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, n)
-                    fc = st[np.uint64(_F_CELL * LANE_PLANE) + p]
+                    fc = opaque(st[np.uint64(_F_CELL * LANE_PLANE) + p])
                     seen = (fc == cell) | (fc == -1.0)
-                    fc = (cell if seen else -2.0) if i0 | i1 | i2 | i3 else fc
+                    fc = select(i0 | i1 | i2 | i3, select(seen, cell, -2.0), fc)
                     st[p] = sw
                     st[f_n + p] = n
                     st[np.uint64(_F_CELL * LANE_PLANE) + p] = fc
@@ -301,6 +302,7 @@ def _tmrp_lanes(
                     st[sv_at + p] = sv
             else:
                 # _KEEP: Σw and the count only with channel 0 (the last); the others count locally
+                last = c == 0
                 for k in range(n_lanes):
                     fk = float(k)
                     fx = fx0 + fk
@@ -308,10 +310,12 @@ def _tmrp_lanes(
                     marked = st[f_mark + p] > 0.0
                     ri = st[f_ri + p]
                     rj = st[f_rj + p]
-                    sw = st[p]
-                    n = st[f_n + p]
+                    sw0 = opaque(st[p])
+                    n0 = opaque(st[f_n + p])
+                    sw = sw0
+                    n = n0
                     sv = st[sv_at + p]
-                    sg = st[sg_at + p]
+                    sg = opaque(st[sg_at + p])
                     i0, la, lb, lc, w = _lane(fk, fx, lo0, hi0, ca0, ba0, cb0, bb0, cc0, bc0)
                     i0 = _lane_kept(i0, marked, filtered, la, lb, lc, ri, rj, k0)
                     sw, sv, sg, n = _lane_keep(i0, w, la * va0 + lb * vb0 + lc * vc0, sw, sv, sg, n)
@@ -326,9 +330,8 @@ def _tmrp_lanes(
                     sw, sv, sg, n = _lane_keep(i3, w, la * va3 + lb * vb3 + lc * vc3, sw, sv, sg, n)
                     st[sv_at + p] = sv
                     st[sg_at + p] = sg
-                    if c == 0:
-                        st[p] = sw
-                        st[f_n + p] = n
+                    st[p] = select(last, sw, sw0)  # a select, not a store under c == 0: see _select
+                    st[f_n + p] = select(last, n, n0)
     if not track_best:
         return
     fa0, fb0, fc0 = t[_f(b0, 31)], t[_f(b0, 32)], t[_f(b0, 33)]
@@ -347,8 +350,8 @@ def _tmrp_lanes(
             fk = float(k)
             fx = fx0 + fk
             p = base + np.uint64(k)
-            bw = st[np.uint64(_F_BW * LANE_PLANE) + p]
-            bv = st[np.uint64(_F_BV * LANE_PLANE) + p]
+            bw = opaque(st[np.uint64(_F_BW * LANE_PLANE) + p])
+            bv = opaque(st[np.uint64(_F_BV * LANE_PLANE) + p])
             marked = (st[f_mark + p] > 0.0) | (not keep)
             ri = st[f_ri + p]
             rj = st[f_rj + p]
@@ -636,13 +639,13 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
     f_mark = np.uint64(_F_MARK * LANE_PLANE)
     for r in range(rows):
         at = np.uint64(r * _STRIDE)
-        n_marked = 0.0
+        n_marked = 0  # an integer count: a float sum is kept in order, so its loop would not vectorize
         for xl in range(cols):
             p = at + np.uint64(xl)
             m = (st[f_n + p] == 1.0) | (filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0))
-            st[f_mark + p] = 1.0 if m else 0.0
-            n_marked += 1.0 if m else 0.0
-        if n_marked == 0.0:
+            st[f_mark + p] = select(m, 1.0, 0.0)
+            n_marked += int(select(m, 1, 0))
+        if n_marked == 0:
             continue
         any_marked = True
         for xl in range(cols):
@@ -691,17 +694,19 @@ def _finish_lanes(
                 for xl in range(cols):
                     p = at + np.uint64(xl)
                     n = st[np.uint64(_F_N * LANE_PLANE) + p]
-                    val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
+                    # both loads unconditional, then selects: plain vector loads (the division's extra lanes are
+                    # discarded)
+                    val = select(n > 1.0, st[sv_at + np.uint64(xl)] / st[p], st[sg_at + np.uint64(xl)])
                     plane0[uy, np.uint64(xt0 + xl)] = _convert(
-                        val if n > 0.0 else math.nan, scale, round_int, lo, hi, fill
+                        select(n > 0.0, val, math.nan), scale, round_int, lo, hi, fill
                     )
                 continue
             for xl in range(cols):
                 ux = np.uint64(xt0 + xl)
                 p = at + np.uint64(xl)
                 n = st[np.uint64(_F_N * LANE_PLANE) + p]
-                val = st[sv_at + np.uint64(xl)] / st[p] if n > 1.0 else st[sg_at + np.uint64(xl)]
-                out[uc, uy, ux] = val if n > 0.0 else math.nan
+                val = select(n > 1.0, st[sv_at + np.uint64(xl)] / st[p], st[sg_at + np.uint64(xl)])
+                out[uc, uy, ux] = select(n > 0.0, val, math.nan)
         if track_best:
             for xl in range(cols):
                 p = at + np.uint64(xl)

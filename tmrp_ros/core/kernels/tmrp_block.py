@@ -17,8 +17,8 @@ import math
 import numpy as np
 from numba import njit
 
+from tmrp_ros.core.kernels._select import _fmax, _fmin, select
 from tmrp_ros.core.kernels.tmrp_setup import _RB, _TSLOT
-from tmrp_ros.core.kernels.zbuffer_block import _fmax, _fmin
 
 #: _tmrp_block sets up the full cells of a run of QUAD_LANES cells at once, one per vector lane, for the _SUM_ALL step:
 #: the operations of _tmrp_quad, as selects, so bit for bit its lane constants and rows (tested). A cell with fewer
@@ -308,8 +308,8 @@ def _lane_row(
     )
     inv = qb[at + 13 * QUAD_LANES]
     out = np.uint64(g * QUAD_LANES + c)
-    rbb[out] = (lo if on else np.inf) - fx0
-    rbb[out + np.uint64(QUAD_LANES)] = (hi if on else -np.inf) - fx0
-    rbb[out + np.uint64(2 * QUAD_LANES)] = qb[at + 10 * QUAD_LANES] * eva * inv if on else 0.0
-    rbb[out + np.uint64(3 * QUAD_LANES)] = qb[at + 11 * QUAD_LANES] * evb * inv if on else 0.0
-    rbb[out + np.uint64(4 * QUAD_LANES)] = qb[at + 12 * QUAD_LANES] * evc * inv if on else 0.0
+    rbb[out] = select(on, lo, np.inf) - fx0
+    rbb[out + np.uint64(QUAD_LANES)] = select(on, hi, -np.inf) - fx0
+    rbb[out + np.uint64(2 * QUAD_LANES)] = select(on, qb[at + 10 * QUAD_LANES] * eva * inv, 0.0)
+    rbb[out + np.uint64(3 * QUAD_LANES)] = select(on, qb[at + 11 * QUAD_LANES] * evb * inv, 0.0)
+    rbb[out + np.uint64(4 * QUAD_LANES)] = select(on, qb[at + 12 * QUAD_LANES] * evc * inv, 0.0)

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from tmrp_ros.core.kernels._edges import BLOCK, _edge_bound, _pads
+from tmrp_ros.core.kernels._select import _fmax, _fmin, opaque
 from tmrp_ros.core.kernels.zbuffer_cell import (
     CELL_LANES,
     STEEP_RATIO,
@@ -63,18 +64,6 @@ BLOCK_SCRATCH_ROWS = _ROWS
 #: The channel kernel's extra rows per triangle (at 0 and _EXT): the corner it drops, then _z_setup's iza, izb, izc,
 #: e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x (what _channel_row needs).
 _EXT = 13
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _fmin(a: float, b: float) -> float:
-    """min(a, b) as Python's (a unless b < a), as a select: numba's min stays a call that blocks vectorization."""
-    return b if b < a else a
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _fmax(a: float, b: float) -> float:
-    """max(a, b) as Python's (a unless b > a), as a select."""
-    return b if b > a else a
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -490,4 +479,4 @@ def _draw_block(
                 p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                 p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                 ux = np.uint64(xw + k)
-                izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
+                izbuf[uy, ux] = _fmax(opaque(izbuf[uy, ux]), _fmax(p1, p2))  # opaque: see _select

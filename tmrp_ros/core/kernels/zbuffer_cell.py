@@ -24,6 +24,7 @@ from tmrp_ros.core.kernels._edges import (
     _oriented_edges,
     _store_edge,
 )
+from tmrp_ros.core.kernels._select import opaque
 
 #: 1/Z along a row: 1/Z is evaluated in float64 at the triangle's first column x0 and split into float32 hi + lo;
 #: each pixel x then takes hi + (lo + float32(gx) * (x - x0)) in float32, within about one float32 ulp of the float64
@@ -198,7 +199,7 @@ def _draw_z(
             for x in range(int(lo), int(hi) + 1):
                 ux = np.uint64(x)
                 iz = np.float32(g0 + gx * x) if steep else gr + (er + gx32 * np.float32(x - x0))
-                izbuf[ur, ux] = max(izbuf[ur, ux], iz)
+                izbuf[ur, ux] = max(opaque(izbuf[ur, ux]), iz)  # opaque: a plain store, see _select
             continue
         for c in range(n_ch):  # the row's start of each linear channel's c/Z plane, as of the 1/Z plane
             if not nearest[c]:
@@ -394,7 +395,7 @@ def _draw_cell_z(
             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
             p = max(p1, p2)
             ux = np.uint64(xw + k)
-            izbuf[uy, ux] = max(izbuf[uy, ux], p)
+            izbuf[uy, ux] = max(opaque(izbuf[uy, ux]), p)
 
 
 @njit(cache=True, nogil=True, inline='always')

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
+from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.channel_stores import _divide_store
 from tmrp_ros.core.kernels.footprints import _band_footprints
 from tmrp_ros.core.kernels.zbuffer_block import (
@@ -34,7 +35,6 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     NARROW_LANES,
     _block_rows,
     _block_setup_ext,
-    _fmax,
     _pick,
 )
 from tmrp_ros.core.kernels.zbuffer_cell import (
@@ -316,11 +316,11 @@ def _block_channels(
                             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                             ux = np.uint64(xw + k)
-                            old = izbuf[uy, ux]
+                            old = opaque(izbuf[uy, ux])  # opaque: plain stores, see _select
                             best = _fmax(old, p1)
-                            cur = v1a if p1 > old else cbuf[uch, uy, ux]
-                            cbuf[uch, uy, ux] = v2a if p2 > best else cur
-                            izbuf[uy, ux] = _fmax(best, p2) if last else old
+                            cur = select(p1 > old, v1a, opaque(cbuf[uch, uy, ux]))
+                            cbuf[uch, uy, ux] = select(p2 > best, v2a, cur)
+                            izbuf[uy, ux] = select(last, _fmax(best, p2), old)
                         continue
                     # each triangle's weights' x terms and vertex factors (_draw_z's pa, pb, pc)
                     wx1a, wx1b, wx1c = ext[10 * BLOCK + c], ext[11 * BLOCK + c], ext[12 * BLOCK + c]
@@ -352,12 +352,11 @@ def _block_channels(
                         pb = (r2b + wx2b * fx) * iz2b
                         pc = (r2c + wx2c * fx) * iz2c
                         n2 = v2a if (pa >= pb) & (pa >= pc) else (v2b if pb >= pc else v2c)
-                        old = izbuf[uy, ux]
+                        old = opaque(izbuf[uy, ux])
                         best = _fmax(old, p1)
-                        cur = cbuf[uch, uy, ux]
-                        cur = n1 if p1 > old else cur
-                        cbuf[uch, uy, ux] = n2 if p2 > best else cur
-                        izbuf[uy, ux] = _fmax(best, p2) if last else old
+                        cur = select(p1 > old, n1, opaque(cbuf[uch, uy, ux]))
+                        cbuf[uch, uy, ux] = select(p2 > best, n2, cur)
+                        izbuf[uy, ux] = select(last, _fmax(best, p2), old)
                     continue
                 qa = np.uint64(ch * _QROWS * BLOCK) + at
                 qg1 = qrows[qa]
@@ -374,20 +373,18 @@ def _block_channels(
                         p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                         ux = np.uint64(xw + k)
                         old = izbuf[uy, ux]
-                        cur = cbuf[uch, uy, ux]
-                        cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
-                        cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > _fmax(old, p1) else cur
+                        cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
+                        cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
                     continue
                 for k in range(lanes):  # the last channel, and the row's 1/Z
                     fk = np.float32(k)
                     p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                     p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                     ux = np.uint64(xw + k)
-                    old = izbuf[uy, ux]
+                    old = opaque(izbuf[uy, ux])
                     best = _fmax(old, p1)
-                    cur = cbuf[uch, uy, ux]
-                    cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
-                    cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > best else cur
+                    cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
+                    cbuf[uch, uy, ux] = select(p2 > best, qg2 + (qe2 + qx2 * (fk + d2)), cur)
                     izbuf[uy, ux] = _fmax(best, p2)
 
 
@@ -497,15 +494,14 @@ def _draw_cell_q(
                 p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                 ux = np.uint64(xw + k)
                 old = izbuf[uy, ux]
-                cur = cbuf[uch, uy, ux]
-                cur = qg1 + (qe1 + qx1 * (fk + d1)) if p1 > old else cur
-                cbuf[uch, uy, ux] = qg2 + (qe2 + qx2 * (fk + d2)) if p2 > _fmax(old, p1) else cur
+                cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
+                cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
         for k in range(CELL_LANES):
             fk = np.float32(k)
             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
             ux = np.uint64(xw + k)
-            izbuf[uy, ux] = _fmax(izbuf[uy, ux], _fmax(p1, p2))
+            izbuf[uy, ux] = _fmax(opaque(izbuf[uy, ux]), _fmax(p1, p2))
 
 
 @njit(cache=True, nogil=True)

@@ -33,7 +33,7 @@ def _minmax(a: float, b: float) -> tuple[float, float, float, float]:
 
 
 @njit(cache=False)
-def _mixed(c: bool, a: np.float32, b: int) -> float:
+def _mixed(c: bool, a: float, b: int) -> float:  # called with a float32
     return select(c, a, b)
 
 
@@ -43,8 +43,8 @@ def _bits(x: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize('dtype', [np.float64, np.float32])
 def test_select_is_the_ternary_bit_for_bit(dtype: type) -> None:
-    a, b = np.meshgrid(_SPECIALS.astype(dtype), _SPECIALS.astype(dtype))
-    a, b = a.ravel(), b.ravel()
+    values: np.ndarray = _SPECIALS.astype(dtype)
+    a, b = np.repeat(values, values.size), np.tile(values, values.size)  # every pair
     for cond in (a > b, a < b, np.isnan(a) | (b == 0)):
         out = np.empty_like(a)
         _select_all(cond, a, b, out)

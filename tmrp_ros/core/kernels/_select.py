@@ -6,7 +6,7 @@ Selects that stay plain vector stores: :func:`select` and :func:`opaque`.
 A lane loop that stores back either a new value or the one it loaded from the same place (``x[i] = b if b > x[i]
 else x[i]``, the z-buffer's test) is compiled by LLVM's x86 back end into a masked store (``vmaskmovps`` /
 ``vmaskmovpd``: it folds "store (select m, new, load p), p" into "store new to p where m"). With AVX-512 that is one
-cheap instruction; on AVX2 it is microcoded on AMD before Zen 4 and slow on every x86: a max-into-array loop took 0.51-0.78 ns
+cheap instruction; on AVX2 it is microcoded on AMD before Zen 4: a max-into-array loop took 0.51-0.78 ns
 an element with it and 0.07-0.09 without it, on an AMD EPYC (Zen 3) host (measured). ``select(m, new,
 opaque(old))`` keeps the store plain: :func:`opaque` passes the loaded value through ``llvm.canonicalize``, which
 returns the same bits for every float but a signalling NaN (it quiets it), is vectorized with the loop, and is not

@@ -373,7 +373,7 @@ def _footprint_row(
     if out_mm.shape[0] > 0:
         for x in range(x0, x1 + 1):
             ux = np.uint64(x)
-            izp = izs if flat else izr + gx * float(x)
+            izp = izs if flat else izr + gx * float(np.int32(x))  # int32: AVX2 converts int32 vectors only
             e = out_mm[uy, ux]
             zp = zs if flat else 1.0 / izp
             r = np.floor(zp * 1000.0 + 0.5)
@@ -383,7 +383,7 @@ def _footprint_row(
     else:
         for x in range(x0, x1 + 1):
             ux = np.uint64(x)
-            izp = izs if flat else izr + gx * float(x)
+            izp = izs if flat else izr + gx * float(np.int32(x))
             e32 = opaque(out_m[uy, ux])  # a plain store, see _select
             write = (izp > 0.0) & (math.isnan(e32) | (float(e32) * izp > grow))
             out_m[uy, ux] = np.float32(zs if flat else 1.0 / izp) if write else e32

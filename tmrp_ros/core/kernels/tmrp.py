@@ -7,6 +7,10 @@ Every contribution is summed in vector lanes, the pixels the min/max filter can 
 tiles are written out (the method and its semantics: :mod:`tmrp_ros.core.tmrp`).
 
 Layout of tiles, lane-pass state and scratch: :mod:`.tmrp_setup`; mesh, edge and band conventions: :mod:`._edges`.
+
+A lane's index becomes a float through int32 (``float(np.int32(k))``): AVX2 converts int32 vectors in one
+instruction and has no int64 conversion, so an int64 index was converted one lane at a time (0.93x of a one-thread
+frame at #1 on AMD Zen 3, the same bits).
 """
 
 from __future__ import annotations
@@ -224,7 +228,7 @@ def _tmrp_lanes(
             lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             for k in range(n_lanes):
-                fk = float(k)
+                fk = float(np.int32(k))  # int32: see the module docstring
                 fx = fx0 + fk
                 p = base + np.uint64(k)
                 marked = st[f_mark + p] > 0.0
@@ -264,7 +268,7 @@ def _tmrp_lanes(
             if step == _SUM_ALL and c == 0:
                 # V also keeps Σw, the count and the cells
                 for k in range(n_lanes):
-                    fk = float(k)
+                    fk = float(np.int32(k))
                     fx = fx0 + fk
                     p = base + np.uint64(k)
                     sw = st[p]
@@ -287,7 +291,7 @@ def _tmrp_lanes(
                     st[sv_at + p] = sv
             elif step == _SUM_ALL:
                 for k in range(n_lanes):
-                    fk = float(k)
+                    fk = float(np.int32(k))
                     fx = fx0 + fk
                     p = base + np.uint64(k)
                     sv = st[sv_at + p]
@@ -304,7 +308,7 @@ def _tmrp_lanes(
                 # _KEEP: Σw and the count only with channel 0 (the last); the others count locally
                 last = c == 0
                 for k in range(n_lanes):
-                    fk = float(k)
+                    fk = float(np.int32(k))
                     fx = fx0 + fk
                     p = base + np.uint64(k)
                     marked = st[f_mark + p] > 0.0
@@ -347,7 +351,7 @@ def _tmrp_lanes(
         lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
         base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
         for k in range(n_lanes):
-            fk = float(k)
+            fk = float(np.int32(k))
             fx = fx0 + fk
             p = base + np.uint64(k)
             bw = opaque(st[np.uint64(_F_BW * LANE_PLANE) + p])

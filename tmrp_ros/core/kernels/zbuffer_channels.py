@@ -13,6 +13,9 @@ the value of the vertex with the largest perspective-correct weight, the weights
 (_block_wrows), or where a cell's corners agree their one value. The cells the block pass does not take go through _cell_linear (a channel cell pass, or _draw_z per triangle,
 which computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
 channel path bit for bit. Conventions: :mod:`._edges`.
+
+A lane's index becomes a float through int32 (``np.float32(np.int32(k))``): AVX2 converts int32 vectors in one
+instruction and has no int64 conversion (an IR channel 0.91x with it, AMD Zen 3, the same bits).
 """
 
 from __future__ import annotations
@@ -312,7 +315,7 @@ def _block_channels(
                     if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):
                         # one value per triangle (a label's inside): whichever vertex weighs most, the pick is it
                         for k in range(lanes):
-                            fk = np.float32(k)
+                            fk = np.float32(np.int32(k))  # int32: see the module docstring
                             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                             ux = np.uint64(xw + k)
@@ -339,11 +342,11 @@ def _block_channels(
                     r2b = wrows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
                     r2c = wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
                     for k in range(lanes):
-                        fk = np.float32(k)
+                        fk = np.float32(np.int32(k))
                         p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                         p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                         ux = np.uint64(xw + k)
-                        fx = fxw + float(k)
+                        fx = fxw + float(np.int32(k))
                         pa = (r1a + wx1a * fx) * iz1a
                         pb = (r1b + wx1b * fx) * iz1b
                         pc = (r1c + wx1c * fx) * iz1c
@@ -368,7 +371,7 @@ def _block_channels(
                 qx2 = qrows[qs + np.uint64(BLOCK)]
                 if ch < n_ch - 1:
                     for k in range(lanes):
-                        fk = np.float32(k)
+                        fk = np.float32(np.int32(k))
                         p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                         p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                         ux = np.uint64(xw + k)
@@ -377,7 +380,7 @@ def _block_channels(
                         cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
                     continue
                 for k in range(lanes):  # the last channel, and the row's 1/Z
-                    fk = np.float32(k)
+                    fk = np.float32(np.int32(k))
                     p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                     p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                     ux = np.uint64(xw + k)
@@ -489,7 +492,7 @@ def _draw_cell_q(
             qx2 = np.float32(qc[ch, q, 2])
             uch = np.uint64(ch)
             for k in range(CELL_LANES):
-                fk = np.float32(k)
+                fk = np.float32(np.int32(k))
                 p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                 p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                 ux = np.uint64(xw + k)
@@ -497,7 +500,7 @@ def _draw_cell_q(
                 cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
                 cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
         for k in range(CELL_LANES):
-            fk = np.float32(k)
+            fk = np.float32(np.int32(k))
             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
             ux = np.uint64(xw + k)

@@ -88,11 +88,16 @@ def _edge_setup(ax: float, ay: float, bx: float, by: float) -> tuple[float, floa
 def _bbox(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, xa: int, xb: int, y0: int, y1: int
 ) -> tuple[int, int, int, int]:
-    """Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the columns xa..xb and the rows y0..y1."""
-    fx0 = max(math.ceil(min(ax, bx, cx)), float(xa))
-    fx1 = min(math.floor(max(ax, bx, cx)), float(xb))
-    fy0 = max(math.ceil(min(ay, by, cy)), float(y0))
-    fy1 = min(math.floor(max(ay, by, cy)), float(y1))
+    """
+    Integer pixel range [x0, x1] x [ya, yb] of a triangle clipped to the columns xa..xb and the rows y0..y1.
+
+    Rounded as floats (np.ceil, not math.ceil's int64, which a coordinate beyond 2**63 overflows), as the block
+    set-ups' _lane_bbox does.
+    """
+    fx0 = max(np.ceil(min(ax, bx, cx)), float(xa))
+    fx1 = min(np.floor(max(ax, bx, cx)), float(xb))
+    fy0 = max(np.ceil(min(ay, by, cy)), float(y0))
+    fy1 = min(np.floor(max(ay, by, cy)), float(y1))
     if fx0 > fx1 or fy0 > fy1:
         return 0, -1, 0, -1
     return int(fx0), int(fx1), int(fy0), int(fy1)

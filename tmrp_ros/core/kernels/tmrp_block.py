@@ -62,11 +62,16 @@ def _lane_edge(ax: float, ay: float, bx: float, by: float) -> tuple[float, float
 def _lane_bbox(
     ax: float, ay: float, bx: float, by: float, cx: float, cy: float, xa: float, xb: float, ya: float, yb: float
 ) -> tuple[bool, float, float, float, float]:
-    """_bbox as floats: (whether it is non-empty, x0, x1, ya, yb), whole numbers."""
-    x0 = _fmax(math.ceil(_fmin(_fmin(ax, bx), cx)), xa)
-    x1 = _fmin(math.floor(_fmax(_fmax(ax, bx), cx)), xb)
-    y0 = _fmax(math.ceil(_fmin(_fmin(ay, by), cy)), ya)
-    y1 = _fmin(math.floor(_fmax(_fmax(ay, by), cy)), yb)
+    """
+    _bbox as floats: (whether it is non-empty, x0, x1, ya, yb), whole numbers.
+
+    np.ceil and np.floor, not math's: those return an int64, a round trip AVX2 does a lane at a time. + 0.0 makes
+    a -0.0 (np.ceil of -0.5) the 0.0 the int gave.
+    """
+    x0 = _fmax(np.ceil(_fmin(_fmin(ax, bx), cx)) + 0.0, xa)
+    x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)) + 0.0, xb)
+    y0 = _fmax(np.ceil(_fmin(_fmin(ay, by), cy)) + 0.0, ya)
+    y1 = _fmin(np.floor(_fmax(_fmax(ay, by), cy)) + 0.0, yb)
     return (x0 <= x1) & (y0 <= y1), x0, x1, y0, y1
 
 

@@ -12,4 +12,7 @@ Kernels take contiguous arrays and scalars, allocate nothing of image size, and 
 :mod:`tmrp_ros.core.registration` and :mod:`tmrp_ros.core.tmrp` validate and allocate. Conventions (see
 :mod:`tmrp_ros.core.camera`): pixel centres at integer coordinates, (H, W) row-major. The kernels import nothing of
 the package but :mod:`tmrp_ros.core._lens` (the lens models) and each other.
+
+Helpers called per block or per cell that allocate nothing are compiled without reference counting of their
+arrays (:mod:`._jit`).
 """

@@ -16,6 +16,8 @@ import math
 import numpy as np
 from numba import njit
 
+from tmrp_ros.core.kernels._jit import BORROWING
+
 #: Where raster_zbuffer_channels stores a channel (column 0 of its out_slot row; column 1 is the plane's index in
 #: that stack): float32 as it is, uint16 or uint8 rounded half up (0 where empty or out of range, as
 #: _edges.finish_plane). Any other dtype takes a float32 plane and is converted by the caller.
@@ -45,7 +47,7 @@ def _stored(value: np.float32, iz: np.float32, top: np.float32) -> np.int32:
     return np.int32(r if (iz > zero) & (r >= zero) & (r <= top) else zero)
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _divide_store(
     izbuf: np.ndarray,
     y0: int,

@@ -31,6 +31,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core._lens import distort, distort_rational
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque
 from tmrp_ros.core.kernels.vertices import _normalized, _pixel, _rigid
 
@@ -347,7 +348,7 @@ def chunk_rows(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _footprint_row(
     y: int,
     x0: int,

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core.kernels._edges import BLOCK, FILTER_MAX, FILTER_MIN, _block_ranges, _convert
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque, select
 from tmrp_ros.core.kernels.tmrp_block import (
     QB_FIELDS,
@@ -156,7 +157,7 @@ def _records(lane: int, r: int) -> tuple[np.uint64, np.uint64, np.uint64, np.uin
     return rg, _f(rg, _RB), _f(rg, 2 * _RB), _f(rg, 3 * _RB)
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _tmrp_lanes(
     t: np.ndarray,
     lane: int,
@@ -612,7 +613,7 @@ def _spread_stride(n: int) -> int:
         stride += 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, **BORROWING)
 def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int, track_best: bool) -> None:
     """
     Empty the planes the _SUM_ALL step adds to, for a tile's rows x cols.
@@ -629,7 +630,7 @@ def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int, track_best: boo
                 st[at + np.uint64(k)] = fill
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, **BORROWING)
 def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, groups: np.ndarray) -> bool:
     """
     Mark the pixels the _REFERENCE and _KEEP steps re-do, and empty their sums.
@@ -666,7 +667,7 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
     return any_marked
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _finish_lanes(
     st: np.ndarray,
     rows: int,

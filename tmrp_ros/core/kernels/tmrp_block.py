@@ -17,6 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import _fmax, _fmin, select
 from tmrp_ros.core.kernels.tmrp_setup import _RB, _TSLOT
 
@@ -138,7 +139,7 @@ def _lane_store_edge(qb: np.ndarray, e: int, c: int, ox: float, oy: float, m: fl
     qb[at + 4 * QUAD_LANES] = q
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _tmrp_block(
     u: np.ndarray,
     v: np.ndarray,
@@ -219,7 +220,7 @@ def _tmrp_block(
     _block_lane_fields(qb, vals, j, i0, n, track_best, tb)
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_lane_fields(
     qb: np.ndarray, vals: np.ndarray, j: int, i0: int, n: int, track_best: bool, tb: np.ndarray
 ) -> None:
@@ -255,7 +256,7 @@ def _block_lane_fields(
                     tb[at_v + np.uint64(c)] = vals[np.uint64(ch), uj, np.uint64(i0 + c + di)]
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_quad_rows(qb: np.ndarray, n: int, rbb: np.ndarray) -> None:
     """
     Rows 0 .. n_rows - 1 of every lane's cell of kind 1 (from its ya) into rbb, as _tmrp_quad's row loop.

@@ -26,6 +26,7 @@ from tmrp_ros.core.kernels._edges import (
     _pads,
     _store_edge,
 )
+from tmrp_ros.core.kernels._jit import BORROWING
 
 #: TMRP works on tiles of TMRP_ROWS target rows by TMRP_TILE_COLS columns, each owned by one thread, in vector lanes
 #: (one lane per target column, all four triangle slots of a source cell per lane, in the reference's order). Step
@@ -220,7 +221,7 @@ def _quad_row(
     return lo, hi, s0 * ev0 * inv, s1 * ev1 * inv, s2 * ev2 * inv
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _tmrp_quad(
     u: np.ndarray,
     v: np.ndarray,
@@ -355,7 +356,7 @@ def _tmrp_quad(
     return x0, x1, ya, yb
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _tmrp_rows(t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, n_ch: int, rb: np.ndarray) -> None:
     """
     Row scratch rb of the lane pass for the n_tri (1-4) triangles set up in t, ti (see _tmrp_setup), rows ya..yb.

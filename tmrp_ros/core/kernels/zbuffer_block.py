@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 
 from tmrp_ros.core.kernels._edges import BLOCK, _edge_bound, _pads
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import _fmax, _fmin, opaque
 from tmrp_ros.core.kernels.zbuffer_cell import (
     CELL_LANES,
@@ -159,7 +160,7 @@ def _lane_rows(
     return np.ceil(lo - fxw), np.floor(hi - fxw), g, e
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
     """
     Rows 0..n_rows-1 of every block lane's cell (see _draw_block): both triangles' bounds and split row planes.
@@ -373,7 +374,7 @@ def _setup_lanes(
     return n_rows
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_setup(
     u: np.ndarray,
     v: np.ndarray,
@@ -391,7 +392,7 @@ def _block_setup(
     return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False, False)
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_setup_ext(
     u: np.ndarray,
     v: np.ndarray,

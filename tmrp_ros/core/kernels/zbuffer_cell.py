@@ -24,6 +24,7 @@ from tmrp_ros.core.kernels._edges import (
     _oriented_edges,
     _store_edge,
 )
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque
 
 #: 1/Z along a row: 1/Z is evaluated in float64 at the triangle's first column x0 and split into float32 hi + lo;
@@ -231,7 +232,7 @@ def _draw_z(
                         )
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def divide_linear(izbuf: np.ndarray, y0: int, y1: int, nearest: np.ndarray, chan: np.ndarray, chan_row0: int) -> None:
     """
     A band's linear channels from c/Z to c, in place: c = (c/Z) / (1/Z) of the surface that won each pixel, float32.
@@ -358,7 +359,7 @@ def _cell_rows(
     return xw, q
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _draw_cell_z(
     t: np.ndarray, ti: np.ndarray, n_tri: int, x0: int, ya: int, yb: int, y0: int, izbuf: np.ndarray, rb: np.ndarray
 ) -> None:
@@ -545,7 +546,7 @@ def _draw_slots(
         )  # fmt: skip
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, **BORROWING)
 def _cell_general(
     u: np.ndarray,
     v: np.ndarray,

@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit, prange
 
 from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
+from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.channel_stores import _divide_store
 from tmrp_ros.core.kernels.footprints import _band_footprints
@@ -64,7 +65,7 @@ _Q = 2 * _EXT
 _EXT_ROWS = _Q + 13
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_base(ext: np.ndarray, bs: np.ndarray, n: int) -> None:
     """The cells' first rows and the triangles' first columns into ext (_Q + 10 ..), beside the channel rows."""
     for c in range(n):
@@ -73,7 +74,7 @@ def _block_base(ext: np.ndarray, bs: np.ndarray, n: int) -> None:
         ext[(_Q + 12) * BLOCK + c] = bs[_TRI_B * BLOCK + c]
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_corners(ext: np.ndarray, vals: np.ndarray, ch: int, j: int, i0: int, n: int) -> None:
     """Channel ch's values at the four corners of every block lane's cell into ext (_Q .. _Q + 3)."""
     uj = np.uint64(j)
@@ -86,7 +87,7 @@ def _block_corners(ext: np.ndarray, vals: np.ndarray, ch: int, j: int, i0: int, 
         ext[(_Q + 3) * BLOCK + c] = vals[ch, uj1, ui + np.uint64(1)]
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> bool:
     """
     A nearest channel: both triangles' three vertex values (of _block_corners, in index order) into qrows 0..5.
@@ -115,7 +116,7 @@ def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> bool:
     return differ
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_wrows(ext: np.ndarray, n_rows: int, n: int, wrows: np.ndarray) -> None:
     """
     For nearest channels: rows 0..n_rows-1 of both triangles' vertex weights' edge functions at x = 0.
@@ -141,7 +142,7 @@ def _block_wrows(ext: np.ndarray, n_rows: int, n: int, wrows: np.ndarray) -> Non
             )
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_qplanes(ext: np.ndarray, n: int) -> None:
     """
     A linear channel's c/Z plane (q00, qy, qx) of both triangles of every block lane into ext (see _Q).
@@ -190,7 +191,7 @@ def _block_qplanes(ext: np.ndarray, n: int) -> None:
         )
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _block_qrows(ext: np.ndarray, n_rows: int, n: int, qrows: np.ndarray) -> None:
     """
     Rows 0..n_rows-1 of every block lane's cell: both triangles' split c/Z row starts, and their slopes.
@@ -448,7 +449,7 @@ def _q_plane(
         qc[c, s, 2] = e0x * iza * va + e1x * izb * vb + e2x * izc * vc
 
 
-@njit(cache=True, nogil=True, error_model='numpy')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _draw_cell_q(
     t: np.ndarray,
     ti: np.ndarray,
@@ -507,7 +508,7 @@ def _draw_cell_q(
             izbuf[uy, ux] = _fmax(opaque(izbuf[uy, ux]), _fmax(p1, p2))
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, **BORROWING)
 def _cell_linear(
     u: np.ndarray,
     v: np.ndarray,

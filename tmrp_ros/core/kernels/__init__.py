@@ -14,5 +14,8 @@ Kernels take contiguous arrays and scalars, allocate nothing of image size, and 
 the package but :mod:`tmrp_ros.core._lens` (the lens models) and each other.
 
 Helpers called per block or per cell that allocate nothing are compiled without reference counting of their
-arrays (:mod:`._jit`).
+arrays (:mod:`._jit`). Integers become floats in lane loops through int32 (``float(np.int32(k))``), and rounding stays
+in floats (``np.floor``/``np.ceil``, not ``math``'s int64): AVX2 converts int32 vectors in one instruction and int64
+ones not at all, so an int64 index or round trip was done one lane at a time (the same values for any index or
+coordinate below 2**31; measured on AMD Zen 3: TMRP 0.93x on one thread, an IR channel 0.91x, the vertex pass 0.64x).
 """

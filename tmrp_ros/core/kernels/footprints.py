@@ -374,7 +374,7 @@ def _footprint_row(
     if out_mm.shape[0] > 0:
         for x in range(x0, x1 + 1):
             ux = np.uint64(x)
-            izp = izs if flat else izr + gx * float(np.int32(x))  # int32: AVX2 converts int32 vectors only
+            izp = izs if flat else izr + gx * float(np.int32(x))  # int32: see the kernels package
             e = out_mm[uy, ux]
             zp = zs if flat else 1.0 / izp
             r = np.floor(zp * 1000.0 + 0.5)

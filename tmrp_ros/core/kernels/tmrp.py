@@ -7,10 +7,6 @@ Every contribution is summed in vector lanes, the pixels the min/max filter can 
 tiles are written out (the method and its semantics: :mod:`tmrp_ros.core.tmrp`).
 
 Layout of tiles, lane-pass state and scratch: :mod:`.tmrp_setup`; mesh, edge and band conventions: :mod:`._edges`.
-
-A lane's index becomes a float through int32 (``float(np.int32(k))``): AVX2 converts int32 vectors in one
-instruction and has no int64 conversion, so an int64 index was converted one lane at a time (0.93x of a one-thread
-frame at #1 on AMD Zen 3, the same bits).
 """
 
 from __future__ import annotations
@@ -229,7 +225,7 @@ def _tmrp_lanes(
             lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
             for k in range(n_lanes):
-                fk = float(np.int32(k))  # int32: see the module docstring
+                fk = float(np.int32(k))  # int32: see the kernels package
                 fx = fx0 + fk
                 p = base + np.uint64(k)
                 marked = st[f_mark + p] > 0.0

@@ -66,8 +66,7 @@ def _lane_bbox(
     """
     _bbox as floats: (whether it is non-empty, x0, x1, ya, yb), whole numbers.
 
-    np.ceil and np.floor, not math's: those return an int64, a round trip AVX2 does a lane at a time. + 0.0 makes
-    a -0.0 (np.ceil of -0.5) the 0.0 the int gave.
+    Rounded as floats (see the kernels package); + 0.0 makes a -0.0 (np.ceil of -0.5) the 0.0 the int gave.
     """
     x0 = _fmax(np.ceil(_fmin(_fmin(ax, bx), cx)) + 0.0, xa)
     x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)) + 0.0, xb)

@@ -58,7 +58,7 @@ def _pixel(xd: float, yd: float, intr: tuple[float, ...], ok: bool) -> tuple[flo
     """
     uu = intr[0] * xd + intr[4] * yd + intr[2]
     vv = intr[1] * yd + intr[3]
-    ru = np.floor(uu + 0.5)  # a float: math.floor's int64 is a round trip AVX2 does a lane at a time
+    ru = np.floor(uu + 0.5)  # a float, not math.floor's int64: see the kernels package
     rv = np.floor(vv + 0.5)
     if not ok:
         return math.nan, math.nan

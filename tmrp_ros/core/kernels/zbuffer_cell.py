@@ -199,7 +199,7 @@ def _draw_z(
         if n_ch == 0:
             for x in range(int(lo), int(hi) + 1):
                 ux = np.uint64(x)
-                fx = float(np.int32(x))  # int32: AVX2 converts int32 vectors, not int64 ones (the same value)
+                fx = float(np.int32(x))  # int32: see the kernels package
                 iz = np.float32(g0 + gx * fx) if steep else gr + (er + gx32 * np.float32(np.int32(x - x0)))
                 izbuf[ur, ux] = max(opaque(izbuf[ur, ux]), iz)  # opaque: a plain store, see _select
             continue

@@ -13,9 +13,6 @@ the value of the vertex with the largest perspective-correct weight, the weights
 (_block_wrows), or where a cell's corners agree their one value. The cells the block pass does not take go through _cell_linear (a channel cell pass, or _draw_z per triangle,
 which computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
 channel path bit for bit. Conventions: :mod:`._edges`.
-
-A lane's index becomes a float through int32 (``np.float32(np.int32(k))``): AVX2 converts int32 vectors in one
-instruction and has no int64 conversion (an IR channel 0.91x with it, AMD Zen 3, the same bits).
 """
 
 from __future__ import annotations
@@ -316,7 +313,7 @@ def _block_channels(
                     if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):
                         # one value per triangle (a label's inside): whichever vertex weighs most, the pick is it
                         for k in range(lanes):
-                            fk = np.float32(np.int32(k))  # int32: see the module docstring
+                            fk = np.float32(np.int32(k))  # int32: see the kernels package
                             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
                             ux = np.uint64(xw + k)

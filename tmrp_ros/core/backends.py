@@ -409,7 +409,17 @@ class K4aBackend(Backend):
         self.v = np.empty((hs, ws), np.float32)
         self.z = np.empty((hs, ws), np.float32)
         self.valid = np.empty((hs, ws), np.bool_)
+        self.extents = np.empty((2, hs, k4a_kernels.n_quad_blocks(ws) + 1), np.float32)
         super().__init__(opts)
+
+    def _set_up_bands(self) -> None:
+        """
+        Four bands per thread (the others' 16 are for their per-band buffers, which this kernel has none of).
+
+        A quad whose box spans two bands is set up in both: at the bench's k4a experiment 32 bands set up 18 % more
+        blocks than one band, 8 bands 4 %, and on two threads 8 bands took 0.92x of 32 bands' time.
+        """
+        self.band_rows, self.threads = band_rows_for(self.opts.target.height, per_thread=4)
 
     def register(
         self, depth: NDArray[Any], chans: dict[str, NDArray[Any]], out: NDArray[Any] | None = None
@@ -426,7 +436,7 @@ class K4aBackend(Backend):
                 msg = f'method k4a registers 8- and 16-bit channels (the SDK custom images); {name!r} is {chans[name].dtype}'
                 raise InputError(msg)
         k4a_kernels.k4a_vertices(
-            depth_mm, self.xy_planes, self.rot, self.trans, self.intr, self.u, self.v, self.z, self.valid
+            depth_mm, self.xy_planes, self.rot, self.trans, self.intr, self.u, self.v, self.z, self.valid, self.extents
         )
         vals = self._channel_stack(chans, names)
         modes = np.array([0 if self.opts.interpolation_of(n) == 'nearest' else 1 for n in names], dtype=np.int64)
@@ -445,9 +455,10 @@ class K4aBackend(Backend):
             out_mm,
             planes,
             np.zeros(len(names), np.float32),
+            self.extents,
         )
         out_chans = {name: planes[c].astype(chans[name].dtype) for c, name in enumerate(names)}
-        n_valid = int(self.valid.sum())
+        n_valid = int(np.count_nonzero(self.valid))
         if depth.dtype == np.float32:
             metres = np.where(out_mm > 0, out_mm.astype(np.float32) * np.float32(0.001), np.float32(np.nan))
             if out is not None:

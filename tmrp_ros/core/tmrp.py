@@ -56,10 +56,10 @@ def filter_code(name: str) -> int:
         raise InputError(msg) from None
 
 
-def band_rows_for(height: int) -> tuple[int, int]:
-    """(rows per band, thread count): about 16 bands per thread, at least 4 rows each, bands divisible by threads."""
+def band_rows_for(height: int, per_thread: int = 16) -> tuple[int, int]:
+    """(rows per band, thread count): about per_thread bands per thread, at least 4 rows each, bands divisible by threads."""
     threads = max(1, numba.get_num_threads())
-    n_bands = max(threads, min(16 * threads, height // 4))
+    n_bands = max(threads, min(per_thread * threads, height // 4))
     n_bands -= n_bands % threads
     rows = max(1, math.ceil(height / n_bands))
     return rows, threads

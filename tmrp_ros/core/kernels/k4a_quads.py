@@ -1,0 +1,522 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""
+The quads of the Azure Kinect SDK's CPU depth -> colour rasterizer (:mod:`.k4a`), float32, the SDK's operations.
+
+Quads of the depth raster in raster order (TL, TR, BR, BL); one invalid corner collapses the quad onto the other three
+with midpoint substitutes; ``z_max - z_min > 0.04693441759 * z_min`` skips it; the TL->BR diagonal splits it with edge
+rules a1 >= 0 (edge I-TL inclusive) and a2 > 0 (edge BR-I exclusive); Z is interpolated affinely in the image, rounded
+with +0.5, and written iff the pixel is empty or strictly nearer; custom channels follow, NEAREST or LINEAR.
+
+A block of QUAD_BLOCK quads is drawn in two passes. The first, a loop over the quads that vectorizes
+(_quad_slots), computes each quad's corners, substitutes and box, and for a box of at most 2 x 2 pixels (most quads
+at the SDK's sizes) the Z and the edge test of its four pixels. The second goes through the quads in the SDK's order:
+without channels it applies the four pixels without branches (_k4a_quads_z: the SDK's write rule as a minimum of
+keys, _nearer); with channels it takes each quad's corner channels and draws the written pixels' values
+(_k4a_quads_ch). A larger box is drawn pixel by pixel. The same float32 operations in the same order: the same bits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from tmrp_ros.core.kernels._jit import BORROWING
+
+F32 = np.float32
+_RATIO = np.float32(0.04693441759)
+#: Quads per block of a quad row whose target row range is checked against a band at once (as the z-buffer's BLOCK).
+QUAD_BLOCK = 16
+NEAREST = 0
+LINEAR = 1
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _area(ax: np.float32, ay: np.float32, bx: np.float32, by: np.float32, cx: np.float32, cy: np.float32) -> np.float32:
+    """The SDK's A(a, b, c) = (c_y - a_y)(b_x - a_x) - (c_x - a_x)(b_y - a_y), float32."""
+    area: np.float32 = (cy - ay) * (bx - ax) - (cx - ax) * (by - ay)
+    return area
+
+
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+def _k4a_quads_ch(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    valid: np.ndarray,
+    custom: np.ndarray,
+    modes: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    n_ch: int,
+    qc: np.ndarray,
+    slots: np.ndarray,
+    out: np.ndarray,
+    flat: np.ndarray,
+    custom_flat: np.ndarray,
+) -> None:
+    """
+    With channels: the quads i0 <= i < i1 of quad row j, in the SDK's order, drawn into target rows y0 <= y < y1.
+
+    The first pass is _k4a_quads_z's (_quad_slots); the second takes each quad's corner channels (_quad_channels,
+    into qc (max(C, 1), 4) float32) and draws its pixels with _draw_pixel, the slots' of a small box and every pixel
+    of a larger one. custom_flat is custom_out (C, H * W) (a view).
+    """
+    n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
+    for k in range(n):
+        kind = slots[SLOT_KIND * QUAD_BLOCK + k]
+        if kind == _NONE:
+            continue
+        i = i0 + k
+        n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
+        _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
+        if kind == _LARGE:
+            x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = corners
+            _, fx0, fx1, fy0, fy1 = _quad_box(
+                x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
+            )
+            for y in range(np.int64(fy0), np.int64(fy1)):
+                py = F32(y)
+                for x in range(np.int64(fx0), np.int64(fx1)):
+                    px = F32(x)
+                    at = np.uint64(y * width + x)
+                    _draw_pixel(corners, px, py, _slot(corners, px, py, True), at, qc, modes, n_ch, flat, custom_flat)
+            continue
+        fx = slots[SLOT_X * QUAD_BLOCK + k]
+        fy = slots[SLOT_Y * QUAD_BLOCK + k]
+        for q in range(4):
+            # a slot outside the box has key _MISS: the pixel it computes (beyond the box) is never written
+            px = F32(fx + (q & 1))
+            py = F32(fy + (q >> 1))
+            kq = np.uint64(k) + np.uint64((SLOT_KEY + q) * QUAD_BLOCK)
+            at = np.uint64(slots[kq - np.uint64((SLOT_KEY - SLOT_AT) * QUAD_BLOCK)])
+            _draw_pixel(corners, px, py, slots[kq], at, qc, modes, n_ch, flat, custom_flat)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _draw_pixel(
+    corners: tuple[np.float32, ...],
+    px: np.float32,
+    py: np.float32,
+    key: np.int32,
+    at: np.uint64,
+    qc: np.ndarray,
+    modes: np.ndarray,
+    n_ch: int,
+    flat: np.ndarray,
+    custom_flat: np.ndarray,
+) -> None:
+    """
+    Pixel at (flat index; (px, py) its coordinates) of a quad whose _slot key is key: Z and the channels, as the SDK.
+
+    Without branches on the pixel's test: a pixel that is not written gets back what it held.
+    """
+    cur = np.int32(flat[at])
+    cur_key = _key_of(cur)
+    write = key < cur_key
+    flat[at] = np.uint16((key if write else cur_key) & np.int32(0xFFFF))
+    if not write:
+        return
+    s, a1, a2, below = _weights(corners, px, py)
+    wsum = a1 + s + a2
+    for c in range(n_ch):
+        q0 = qc[c, 0]
+        q2 = qc[c, 2]
+        qi = qc[c, 3] if below else qc[c, 1]
+        if modes[c] == NEAREST:  # the SDK's two-level test
+            val = (q2 if a1 > a2 else q0) if a1 > s else (qi if s > a2 else q0)
+        else:
+            lin = (a1 * q2 + s * qi + a2 * q0) / wsum if wsum != 0 else F32(0.0)
+            val = _floor_as_int64(lin + F32(0.5))
+        custom_flat[c, at] = val
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _floor_as_int64(x: np.float32) -> np.float32:
+    """
+    float32(int64(floor(x))) as x86 computes it (math.floor's value, as the SDK's cast), without the conversions.
+
+    The conversion of NaN, an infinity or a value beyond the int64 range gives int64's minimum there.
+    """
+    fl = np.floor(x)
+    return fl if (fl >= F32(-9.223372e18)) & (fl < F32(9.223372e18)) else F32(-9.223372e18)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_channels(
+    custom: np.ndarray,
+    modes: np.ndarray,
+    j: int,
+    i: int,
+    n_ch: int,
+    n_ok: np.int64,
+    k0: bool,
+    k1: bool,
+    k2: bool,
+    k3: bool,
+    qc: np.ndarray,
+) -> None:
+    """
+    The channel values of quad (j, i)'s corners TL, TR, BR, BL into qc (max(C, 1), 4), with the SDK's substitutes.
+
+    An invalid corner's entry keeps a stale value that the substitutions never read.
+    """
+    for c in range(n_ch):
+        if k0:
+            qc[c, 0] = custom[c, j - 1, i - 1]
+        if k1:
+            qc[c, 1] = custom[c, j - 1, i]
+        if k2:
+            qc[c, 2] = custom[c, j, i]
+        if k3:
+            qc[c, 3] = custom[c, j, i - 1]
+    if n_ok != 3:
+        return
+    if not k0:  # TL <- mid(TR, BL)
+        for c in range(n_ch):
+            qc[c, 0] = qc[c, 2] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
+    elif not k2:  # BR <- mid(TR, BL)
+        for c in range(n_ch):
+            qc[c, 2] = qc[c, 0] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
+    elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
+        for c in range(n_ch):
+            if modes[c] == NEAREST:
+                qc[c, 1] = qc[c, 2]
+                qc[c, 2] = qc[c, 3]
+            else:
+                qc[c, 1] = qc[c, 2]
+                qc[c, 2] = math.floor((qc[c, 2] + qc[c, 3]) / 2)
+    else:  # BL <- BR, then BR <- mid(TR, BR)
+        for c in range(n_ch):
+            if modes[c] == NEAREST:
+                qc[c, 3] = qc[c, 2]
+                qc[c, 2] = qc[c, 1]
+            else:
+                qc[c, 3] = qc[c, 2]
+                qc[c, 2] = math.floor((qc[c, 1] + qc[c, 2]) / 2)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_corners(
+    u: np.ndarray, v: np.ndarray, z: np.ndarray, valid: np.ndarray, j: int, i: int
+) -> tuple[np.int64, bool, bool, bool, bool, tuple[np.float32, ...]]:
+    """
+    (valid corners, their flags TL, TR, BR, BL, x y z of the four corners) of quad (j, i), i, j >= 1.
+
+    Corners: TL (i-1, j-1), TR (i, j-1), BR (i, j), BL (i-1, j). With three valid corners they are the SDK's
+    midpoint substitutes (_substitute); with fewer the values mean nothing.
+    """
+    k0 = valid[j - 1, i - 1]
+    k1 = valid[j - 1, i]
+    k2 = valid[j, i]
+    k3 = valid[j, i - 1]
+    n_ok = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
+    x0, y0, z0 = u[j - 1, i - 1], v[j - 1, i - 1], z[j - 1, i - 1]
+    x1, y1, z1 = u[j - 1, i], v[j - 1, i], z[j - 1, i]
+    x2, y2, z2 = u[j, i], v[j, i], z[j, i]
+    x3, y3, z3 = u[j, i - 1], v[j, i - 1], z[j, i - 1]
+    if n_ok == 3:
+        x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3 = _substitute(
+            k0, k1, k2, x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3
+        )
+    return n_ok, k0, k1, k2, k3, (x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmin(a: np.float32, b: np.float32) -> np.float32:
+    """min(a, b) as a select (numba's min stays a call)."""
+    return b if b < a else a
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _fmax(a: np.float32, b: np.float32) -> np.float32:
+    """max(a, b) as a select."""
+    return b if b > a else a
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _substitute(
+    k0: bool, k1: bool, k2: bool,
+    x0: np.float32, y0: np.float32, z0: np.float32, x1: np.float32, y1: np.float32, z1: np.float32,
+    x2: np.float32, y2: np.float32, z2: np.float32, x3: np.float32, y3: np.float32, z3: np.float32,
+) -> tuple[np.float32, np.float32, np.float32, np.float32, np.float32, np.float32,
+           np.float32, np.float32, np.float32, np.float32, np.float32, np.float32]:  # fmt: skip
+    """The SDK's midpoint substitutes of a quad with one invalid corner (k0..k2 valid flags; else BL is the one)."""
+    half = F32(0.5)
+    if not k0:  # TL <- mid(TR, BL)
+        x0, y0, z0 = (x1 + x3) * half, (y1 + y3) * half, (z1 + z3) * half
+    elif not k2:  # BR <- mid(TR, BL)
+        x2, y2, z2 = (x1 + x3) * half, (y1 + y3) * half, (z1 + z3) * half
+    elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
+        x1, y1, z1 = x2, y2, z2
+        x2, y2, z2 = (x2 + x3) * half, (y2 + y3) * half, (z2 + z3) * half
+    else:  # BL <- BR, then BR <- mid(TR, BR)
+        x3, y3, z3 = x2, y2, z2
+        x2, y2, z2 = (x1 + x2) * half, (y1 + y2) * half, (z1 + z2) * half
+    return x0, y0, z0, x1, y1, z1, x2, y2, z2, x3, y3, z3
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _quad_box(
+    x0: np.float32, y0: np.float32, z0: np.float32, x1: np.float32, y1: np.float32, z1: np.float32,
+    x2: np.float32, y2: np.float32, z2: np.float32, x3: np.float32, y3: np.float32, z3: np.float32,
+    width: float, row0: float, row1: float,
+) -> tuple[bool, float, float, float, float]:  # fmt: skip
+    """(drawn, fx0, fx1, fy0, fy1): the SDK's depth-range test and the quad's pixel box clipped to [0, width) x [row0, row1)."""
+    zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
+    zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
+    fx0 = max(float(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3)))), 0.0)
+    fx1 = min(float(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3)))), width)
+    fy0 = max(float(np.ceil(_fmin(_fmin(y0, y1), _fmin(y2, y3)))), row0)
+    fy1 = min(float(np.ceil(_fmax(_fmax(y0, y1), _fmax(y2, y3)))), row1)
+    drawn = not (zmax - zmin > _RATIO * zmin) and fx0 < fx1 and fy0 < fy1
+    return drawn, fx0, fx1, fy0, fy1
+
+
+#: The fields of the slots of _k4a_quads_z, in units of QUAD_BLOCK int32: 4 pixel indices, 4 keys (Z, or _MISS), kind,
+#: the box's first column and row.
+SLOT_AT = 0
+SLOT_KEY = 4
+SLOT_KIND = 8
+SLOT_X = 9
+SLOT_Y = 10
+SLOT_FIELDS = 11
+_MISS = 0x10001
+_NONE = 0
+_SMALL = 1
+_LARGE = 2
+
+
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+def _k4a_quads_z(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    valid: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    slots: np.ndarray,
+    out: np.ndarray,
+    flat: np.ndarray,
+) -> None:
+    """
+    Depth only: the quads i0 <= i < i1 of quad row j into target rows y0 <= y < y1, as _k4a_quads draws them.
+
+    Two passes. The first (_quad_slots, a loop over the quads that vectorizes) computes each quad's corners,
+    substitutes and box, and for a box of at most 2 x 2 pixels (most quads at the SDK's sizes) the Z and the edge
+    test of its four pixels into slots (SLOT_FIELDS * QUAD_BLOCK,) int32. The second applies them in the SDK's quad
+    order without branches (a slot that draws nothing writes back what it read) and draws the other quads with
+    _draw_quad_z. flat is out as one row (a view). The same float32 arithmetic in the same order, so the same bits.
+    """
+    n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
+    for k in range(n):
+        if slots[SLOT_KIND * QUAD_BLOCK + k] == _LARGE:
+            _draw_quad_z(u, v, z, valid, j, i0 + k, y0, y1, width, out)
+            continue
+        for q in range(4):
+            kq = np.uint64(k) + np.uint64((SLOT_KEY + q) * QUAD_BLOCK)
+            at = np.uint64(slots[kq - np.uint64((SLOT_KEY - SLOT_AT) * QUAD_BLOCK)])
+            flat[at] = _nearer(np.int32(flat[at]), slots[kq])
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _nearer(cur: np.int32, key: np.int32) -> np.uint16:
+    """
+    A pixel's new value, without branches: the SDK's "write Z iff hit and (empty or strictly nearer)".
+
+    It is a minimum of keys: an empty pixel's key is 65536, a hit's its Z, a miss's _MISS (above every pixel's); the
+    low 16 bits of the smaller key are the value.
+    """
+    cur_key = _key_of(cur)
+    return np.uint16((key if key < cur_key else cur_key) & np.int32(0xFFFF))
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _key_of(cur: np.int32) -> np.int32:
+    """The key of a pixel holding cur (see _nearer): 65536 when empty, else cur."""
+    return ((cur + np.int32(0xFFFF)) & np.int32(0xFFFF)) + np.int32(1)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _weights(
+    corners: tuple[np.float32, ...], px: np.float32, py: np.float32
+) -> tuple[np.float32, np.float32, np.float32, bool]:
+    """
+    (s, a1, a2, below) of pixel (px, py) in a quad, as the SDK computes them.
+
+    corners: x, y, z of TL, TR, BR, BL (substituted). s is the area towards the TL->BR diagonal, below whether the
+    pixel is in the BL triangle (I = BL, else I = TR), a1 and a2 those towards the edges I-TL and BR-I; all three
+    with the sign of s taken off.
+    """
+    tlx, tly, _, trx, try_, _, brx, bry, _, blx, bly, _ = corners
+    zero = F32(0.0)
+    s = _area(tlx, tly, brx, bry, px, py)
+    below = s >= zero  # the BL triangle on and below the diagonal, else TR
+    ix = blx if below else trx
+    iy = bly if below else try_
+    a1 = _area(ix, iy, tlx, tly, px, py)
+    a2 = _area(brx, bry, ix, iy, px, py)
+    flip = s < zero  # as the SDK: the sign of s, not "not below" (which a NaN would flip)
+    return (-s if flip else s), (-a1 if flip else a1), (-a2 if flip else a2), below
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _slot(corners: tuple[np.float32, ...], px: np.float32, py: np.float32, inside: bool) -> np.int32:
+    """
+    Z in mm of pixel (px, py) of a quad where inside and the SDK's edge test hold, else _MISS, as the SDK computes Z.
+
+    corners: x, y, z of TL, TR, BR, BL (substituted).
+    """
+    zero = F32(0.0)
+    s, a1, a2, below = _weights(corners, px, py)
+    tlz, trz, brz, blz = corners[2], corners[5], corners[8], corners[11]
+    iz = blz if below else trz
+    wsum = a1 + s + a2
+    q = (a1 * brz + s * iz + a2 * tlz) / wsum
+    zz = q if wsum != zero else zero
+    z16 = np.int32(np.uint16(zz + F32(0.5)))
+    return z16 if inside & (a1 >= zero) & (a2 > zero) else np.int32(_MISS)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _quad_slots(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    slots: np.ndarray,
+) -> int:
+    """
+    The first pass of _k4a_quads_z, without branches; returns the number of quads i1 - i0.
+
+    A vertex is valid iff its z > 0 (k4a_vertices writes 0 for the invalid ones and a Z > 0 for the valid), so that
+    the loop reads three arrays (each one more stream for the vectorizer's alias checks).
+    """
+    half = F32(0.5)
+    zero = F32(0.0)
+    one = F32(1.0)
+    two = F32(2.0)
+    fw = F32(width)
+    fy_lo = F32(y0)
+    fy_hi = F32(y1)
+    w32 = np.int32(width)
+    # pixels of this band that the slots outside a small quad's box read and write back: one per slot, so that
+    # their reads need not wait for each other's writes
+    row = y0 * width
+    parked = (
+        np.int32(row),
+        np.int32(row + min(1, width - 1)),
+        np.int32(row + min(2, width - 1)),
+        np.int32(row + min(3, width - 1)),
+    )
+    ja = np.uint64(j - 1)
+    jb = np.uint64(j)
+    n = i1 - i0
+    for kk in range(n):
+        k = np.uint64(kk)  # unsigned indices: no wraparound selects, so that the loop vectorizes
+        ib = np.uint64(i0) + k
+        ia = ib - np.uint64(1)
+        # corners: 0 TL (i-1, j-1), 1 TR (i, j-1), 2 BR (i, j), 3 BL (i-1, j); the invalid ones hold 0
+        x0, y0c, z0 = u[ja, ia], v[ja, ia], z[ja, ia]
+        x1, y1c, z1 = u[ja, ib], v[ja, ib], z[ja, ib]
+        x2, y2c, z2 = u[jb, ib], v[jb, ib], z[jb, ib]
+        x3, y3c, z3 = u[jb, ia], v[jb, ia], z[jb, ia]
+        k0 = z0 > zero
+        k1 = z1 > zero
+        k2 = z2 > zero
+        k3 = z3 > zero
+        n_ok = np.int32(k0) + np.int32(k1) + np.int32(k2) + np.int32(k3)
+        # _substitute's cases as selects: TL <- mid(TR, BL); BR <- mid(TR, BL); TR <- BR, BR <- mid(BR, BL);
+        # BL <- BR, BR <- mid(TR, BR)
+        three = n_ok == 3
+        s_tl = three & (not k0)
+        s_br = three & k0 & (not k2)
+        s_tr = three & k0 & k2 & (not k1)
+        s_bl = three & k0 & k1 & k2
+        mx, my, mz = (x1 + x3) * half, (y1c + y3c) * half, (z1 + z3) * half
+        bx = mx if s_br else ((x2 + x3) * half if s_tr else ((x1 + x2) * half if s_bl else x2))
+        by = my if s_br else ((y2c + y3c) * half if s_tr else ((y1c + y2c) * half if s_bl else y2c))
+        bz = mz if s_br else ((z2 + z3) * half if s_tr else ((z1 + z2) * half if s_bl else z2))
+        x0, y0c, z0 = (mx if s_tl else x0), (my if s_tl else y0c), (mz if s_tl else z0)
+        x1, y1c, z1 = (x2 if s_tr else x1), (y2c if s_tr else y1c), (z2 if s_tr else z1)
+        x3, y3c, z3 = (x2 if s_bl else x3), (y2c if s_bl else y3c), (z2 if s_bl else z3)
+        x2, y2c, z2 = bx, by, bz
+        # _quad_box in float32 (the same values: integers, and comparisons of the same floats)
+        zmin = _fmin(_fmin(z0, z1), _fmin(z2, z3))
+        zmax = _fmax(_fmax(z0, z1), _fmax(z2, z3))
+        fx0 = max(np.ceil(_fmin(_fmin(x0, x1), _fmin(x2, x3))), zero)
+        fx1 = min(np.ceil(_fmax(_fmax(x0, x1), _fmax(x2, x3))), fw)
+        fy0 = max(np.ceil(_fmin(_fmin(y0c, y1c), _fmin(y2c, y3c))), fy_lo)
+        fy1 = min(np.ceil(_fmax(_fmax(y0c, y1c), _fmax(y2c, y3c))), fy_hi)
+        drawn = (n_ok >= 3) & (not (zmax - zmin > _RATIO * zmin)) & (fx0 < fx1) & (fy0 < fy1)
+        wide = fx1 - fx0 > one
+        tall = fy1 - fy0 > one
+        small = drawn & (not (fx1 - fx0 > two)) & (not (fy1 - fy0 > two))
+        xb = fx0 + one if wide else fx0
+        yb = fy0 + one if tall else fy0
+        slots[SLOT_KIND * QUAD_BLOCK + k] = _SMALL if small else (_LARGE if drawn else _NONE)
+        slots[SLOT_X * QUAD_BLOCK + k] = np.int32(fx0) if small else np.int32(0)
+        slots[SLOT_Y * QUAD_BLOCK + k] = np.int32(fy0) if small else np.int32(0)
+        at = np.int32(fy0) * w32 + np.int32(fx0)
+        corners = (x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3)
+        slots[SLOT_AT * QUAD_BLOCK + k] = at if small else parked[0]
+        slots[(SLOT_AT + 1) * QUAD_BLOCK + k] = at + np.int32(1) if small & wide else parked[1]
+        slots[(SLOT_AT + 2) * QUAD_BLOCK + k] = at + w32 if small & tall else parked[2]
+        slots[(SLOT_AT + 3) * QUAD_BLOCK + k] = at + w32 + np.int32(1) if small & wide & tall else parked[3]
+        slots[SLOT_KEY * QUAD_BLOCK + k] = _slot(corners, fx0, fy0, small)
+        slots[(SLOT_KEY + 1) * QUAD_BLOCK + k] = _slot(corners, xb, fy0, small & wide)
+        slots[(SLOT_KEY + 2) * QUAD_BLOCK + k] = _slot(corners, fx0, yb, small & tall)
+        slots[(SLOT_KEY + 3) * QUAD_BLOCK + k] = _slot(corners, xb, yb, small & wide & tall)
+    return n
+
+
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+def _draw_quad_z(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    valid: np.ndarray,
+    j: int,
+    i: int,
+    y0: int,
+    y1: int,
+    width: int,
+    out: np.ndarray,
+) -> None:
+    """
+    Depth only: quad (j, i) into target rows y0 <= y < y1, as _k4a_quads draws it.
+
+    The quads of _k4a_quads_z whose box is larger than 2 x 2 pixels. The corners in scalars; each pixel row is a
+    branch-free loop (_slot and _nearer: a pixel keeps its value unless the SDK's test writes it).
+    """
+    n_ok, _, _, _, _, corners = _quad_corners(u, v, z, valid, j, i)
+    if n_ok < 3:
+        return
+    x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = corners
+    drawn, fx0, fx1, fy0, fy1 = _quad_box(
+        x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
+    )
+    if not drawn:
+        return
+    for y in range(np.int64(fy0), np.int64(fy1)):
+        py = F32(y)
+        uy = np.uint64(y)
+        for x in range(np.int64(fx0), np.int64(fx1)):
+            px = F32(x)
+            ux = np.uint64(x)
+            out[uy, ux] = _nearer(np.int32(out[uy, ux]), _slot(corners, px, py, True))

@@ -388,7 +388,7 @@ def _slot(corners: tuple[np.float32, ...], px: np.float32, py: np.float32, insid
     return z16 if inside & (a1 >= zero) & (a2 > zero) else np.int32(_MISS)
 
 
-@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
 def _quad_slots(
     u: np.ndarray,
     v: np.ndarray,
@@ -402,7 +402,10 @@ def _quad_slots(
     slots: np.ndarray,
 ) -> int:
     """
-    The first pass of _k4a_quads_z, without branches; returns the number of quads i1 - i0.
+    The first pass of _k4a_quads_z and _k4a_quads_ch, without branches; returns the number of quads i1 - i0.
+
+    A call, not inlined: compiled once for both (inlined into each, method k4a compiled in 37 s instead of 23 s), at
+    the same speed.
 
     A vertex is valid iff its z > 0 (k4a_vertices writes 0 for the invalid ones and a Z > 0 for the valid), so that
     the loop reads three arrays (each one more stream for the vectorizer's alias checks).

@@ -32,6 +32,10 @@ from tmrp_ros.core.kernels.k4a_quads import (
 __all__ = ['LINEAR', 'NEAREST', 'QUAD_BLOCK', 'k4a_raster', 'k4a_vertices', 'n_quad_blocks', 'quad_extents']
 
 F32 = np.float32
+#: A block of quads whose vertex rows' first target rows lie further apart than this draws its quads one by one: quads
+#: taller than the set-up pass's 2 x 2 pixels, where the pass is wasted (it made k4a at #1 and #2, quads 5 rows tall,
+#: 1.2-1.3x slower; at NFOV_UNBINNED -> 720P they are 1.2 rows tall). Either way the same bits.
+EACH_ROWS = 2.5
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -168,18 +172,39 @@ def k4a_raster(
         for j in range(1, hs):
             # the midpoint substitutes stay inside the hull of the original vertices, so a block whose valid
             # vertices miss the band draws nothing in it (quads keep the SDK's order: the culling changes no bit)
-            if _extent_misses(extents, j, n_blocks, y0, y1):
+            lo, hi = _block_rows(extents, j, n_blocks)
+            if hi < y0 - 1 or lo > y1:
                 continue
             for blk in range(n_blocks):
-                if _extent_misses(extents, j, blk, y0, y1):
+                lo, hi = _block_rows(extents, j, blk)
+                if hi < y0 - 1 or lo > y1:
                     continue
+                each = extents[0, j, blk] - extents[0, j - 1, blk] > EACH_ROWS  # about the quads' height
                 i0 = 1 + blk * QUAD_BLOCK
                 i1 = min(ws, 1 + (blk + 1) * QUAD_BLOCK)
                 if n_ch == 0:
-                    _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, slots, out, flat)
+                    _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, slots, out, flat, each)
                 else:
                     _k4a_quads_ch(
-                        u, v, z, valid, custom, modes, j, i0, i1, y0, y1, width, n_ch, qc, slots, out, flat, custom_flat
+                        u,
+                        v,
+                        z,
+                        valid,
+                        custom,
+                        modes,
+                        j,
+                        i0,
+                        i1,
+                        y0,
+                        y1,
+                        width,
+                        n_ch,
+                        qc,
+                        slots,
+                        out,
+                        flat,
+                        custom_flat,
+                        each,
                     )
 
 
@@ -247,8 +272,6 @@ def _extend(
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _extent_misses(extents: np.ndarray, j: int, col: int, y0: int, y1: int) -> bool:
-    """Whether the valid vertices of block col (n_blocks: the whole row) of quad row j miss target rows y0 ... y1."""
-    lo = _fmin(extents[0, j - 1, col], extents[0, j, col])
-    hi = _fmax(extents[1, j - 1, col], extents[1, j, col])
-    return bool(hi < y0 - 1 or lo > y1)
+def _block_rows(extents: np.ndarray, j: int, col: int) -> tuple[np.float32, np.float32]:
+    """(lo, hi): the target rows of the valid vertices of block col (n_blocks: the whole row) of quad row j."""
+    return _fmin(extents[0, j - 1, col], extents[0, j, col]), _fmax(extents[1, j - 1, col], extents[1, j, col])

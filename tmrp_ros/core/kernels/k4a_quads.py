@@ -31,6 +31,8 @@ _RATIO = np.float32(0.04693441759)
 QUAD_BLOCK = 16
 NEAREST = 0
 LINEAR = 1
+#: A quad's pixel rows narrower than this are drawn with branches (cheaper for a few pixels), wider ones branch-free.
+NARROW = 4
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -60,14 +62,23 @@ def _k4a_quads_ch(
     out: np.ndarray,
     flat: np.ndarray,
     custom_flat: np.ndarray,
+    each: bool,
 ) -> None:
     """
     With channels: the quads i0 <= i < i1 of quad row j, in the SDK's order, drawn into target rows y0 <= y < y1.
 
     The first pass is _k4a_quads_z's (_quad_slots); the second takes each quad's corner channels (_quad_channels,
     into qc (max(C, 1), 4) float32) and draws its pixels with _draw_pixel, the slots' of a small box and every pixel
-    of a larger one. custom_flat is custom_out (C, H * W) (a view).
+    of a larger one (_draw_quad_ch). custom_flat is custom_out (C, H * W) (a view). each: draw the quads one by one
+    with _draw_quad_ch, without the set-up pass.
     """
+    if each:
+        for i in range(i0, i1):
+            n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
+            if n_ok >= 3:
+                _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
+                _draw_quad_ch(corners, y0, y1, width, qc, modes, n_ch, flat, custom_flat)
+        return
     n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
     for k in range(n):
         kind = slots[SLOT_KIND * QUAD_BLOCK + k]
@@ -77,16 +88,7 @@ def _k4a_quads_ch(
         n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
         _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
         if kind == _LARGE:
-            x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = corners
-            _, fx0, fx1, fy0, fy1 = _quad_box(
-                x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
-            )
-            for y in range(np.int64(fy0), np.int64(fy1)):
-                py = F32(y)
-                for x in range(np.int64(fx0), np.int64(fx1)):
-                    px = F32(x)
-                    at = np.uint64(y * width + x)
-                    _draw_pixel(corners, px, py, _slot(corners, px, py, True), at, qc, modes, n_ch, flat, custom_flat)
+            _draw_quad_ch(corners, y0, y1, width, qc, modes, n_ch, flat, custom_flat)
             continue
         fx = slots[SLOT_X * QUAD_BLOCK + k]
         fy = slots[SLOT_Y * QUAD_BLOCK + k]
@@ -97,6 +99,33 @@ def _k4a_quads_ch(
             kq = np.uint64(k) + np.uint64((SLOT_KEY + q) * QUAD_BLOCK)
             at = np.uint64(slots[kq - np.uint64((SLOT_KEY - SLOT_AT) * QUAD_BLOCK)])
             _draw_pixel(corners, px, py, slots[kq], at, qc, modes, n_ch, flat, custom_flat)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _draw_quad_ch(
+    corners: tuple[np.float32, ...],
+    y0: int,
+    y1: int,
+    width: int,
+    qc: np.ndarray,
+    modes: np.ndarray,
+    n_ch: int,
+    flat: np.ndarray,
+    custom_flat: np.ndarray,
+) -> None:
+    """Every pixel of a quad's box (corners substituted, its channels in qc) clipped to rows y0 <= y < y1, if drawn."""
+    x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = corners
+    drawn, fx0, fx1, fy0, fy1 = _quad_box(
+        x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
+    )
+    if not drawn:
+        return
+    for y in range(np.int64(fy0), np.int64(fy1)):
+        py = F32(y)
+        for x in range(np.int64(fx0), np.int64(fx1)):
+            px = F32(x)
+            at = np.uint64(y * width + x)
+            _draw_pixel(corners, px, py, _slot(corners, px, py, True), at, qc, modes, n_ch, flat, custom_flat)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -308,6 +337,7 @@ def _k4a_quads_z(
     slots: np.ndarray,
     out: np.ndarray,
     flat: np.ndarray,
+    each: bool,
 ) -> None:
     """
     Depth only: the quads i0 <= i < i1 of quad row j into target rows y0 <= y < y1, as _k4a_quads draws them.
@@ -316,8 +346,14 @@ def _k4a_quads_z(
     substitutes and box, and for a box of at most 2 x 2 pixels (most quads at the SDK's sizes) the Z and the edge
     test of its four pixels into slots (SLOT_FIELDS * QUAD_BLOCK,) int32. The second applies them in the SDK's quad
     order without branches (a slot that draws nothing writes back what it read) and draws the other quads with
-    _draw_quad_z. flat is out as one row (a view). The same float32 arithmetic in the same order, so the same bits.
+    _draw_quad_z. flat is out as one row (a view). each: draw the quads one by one with _draw_quad_z instead (quads
+    larger than the slots, where the set-up pass is wasted work). The same float32 arithmetic in the same order, so
+    the same bits.
     """
+    if each:
+        for i in range(i0, i1):
+            _draw_quad_z(u, v, z, valid, j, i, y0, y1, width, out)
+        return
     n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
     for k in range(n):
         if slots[SLOT_KIND * QUAD_BLOCK + k] == _LARGE:
@@ -488,7 +524,7 @@ def _quad_slots(
     return n
 
 
-@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
 def _draw_quad_z(
     u: np.ndarray,
     v: np.ndarray,
@@ -504,8 +540,10 @@ def _draw_quad_z(
     """
     Depth only: quad (j, i) into target rows y0 <= y < y1, as _k4a_quads draws it.
 
-    The quads of _k4a_quads_z whose box is larger than 2 x 2 pixels. The corners in scalars; each pixel row is a
-    branch-free loop (_slot and _nearer: a pixel keeps its value unless the SDK's test writes it).
+    The quads of _k4a_quads_z whose box is larger than 2 x 2 pixels. The corners in scalars; a quad at least NARROW
+    pixels wide has each pixel row drawn as a branch-free loop (a pixel keeps its value unless the SDK's test writes
+    it), so that the row loop vectorizes. (The row loop of _slot and _nearer vectorizes 16 wide, so that the rows of
+    #1's and #2's quads, 5-8 pixels, never reached its vector body: k4a at #1 took 1.3x as long.)
     """
     n_ok, _, _, _, _, corners = _quad_corners(u, v, z, valid, j, i)
     if n_ok < 3:
@@ -516,10 +554,56 @@ def _draw_quad_z(
     )
     if not drawn:
         return
+    half = F32(0.5)
+    zero = F32(0.0)
+    ix0 = np.int64(fx0)
+    ix1 = np.int64(fx1)
+    if ix1 - ix0 < NARROW:
+        for y in range(np.int64(fy0), np.int64(fy1)):
+            py = F32(y)
+            for x in range(ix0, ix1):
+                px = F32(x)
+                s = _area(x0, y0c, x2, y2c, px, py)
+                below = s >= zero
+                ix = x3 if below else x1
+                iy = y3c if below else y1c
+                iz = z3 if below else z1
+                a1 = _area(ix, iy, x0, y0c, px, py)
+                a2 = _area(x2, y2c, ix, iy, px, py)
+                if s < zero:  # as the SDK: the sign of s, not "not below" (which a NaN would flip)
+                    s = -s
+                    a1 = -a1
+                    a2 = -a2
+                if not (a1 >= zero and a2 > zero):
+                    continue
+                wsum = a1 + s + a2
+                zz = (a1 * z2 + s * iz + a2 * z0) / wsum if wsum != zero else zero
+                z16 = np.uint16(zz + half)
+                cur = out[y, x]
+                if cur == 0 or z16 < cur:
+                    out[y, x] = z16
+        return
     for y in range(np.int64(fy0), np.int64(fy1)):
         py = F32(y)
         uy = np.uint64(y)
-        for x in range(np.int64(fx0), np.int64(fx1)):
-            px = F32(x)
+        for x in range(ix0, ix1):
+            px = F32(np.int32(x))  # through int32: see the kernels package
+            s = _area(x0, y0c, x2, y2c, px, py)
+            below = s >= zero  # the BL triangle on and below the diagonal, else TR
+            ix = x3 if below else x1
+            iy = y3c if below else y1c
+            iz = z3 if below else z1
+            a1 = _area(ix, iy, x0, y0c, px, py)
+            a2 = _area(x2, y2c, ix, iy, px, py)
+            flip = s < zero
+            s = -s if flip else s
+            a1 = -a1 if flip else a1
+            a2 = -a2 if flip else a2
+            wsum = a1 + s + a2
+            q = (a1 * z2 + s * iz + a2 * z0) / wsum
+            zz = q if wsum != zero else zero
+            z16 = np.uint16(zz + half)
             ux = np.uint64(x)
-            out[uy, ux] = _nearer(np.int32(out[uy, ux]), _slot(corners, px, py, True))
+            cur = out[uy, ux]
+            hit = (a1 >= zero) & (a2 > zero) & ((cur == 0) | (z16 < cur))
+            out[uy, ux] = z16 if hit else cur

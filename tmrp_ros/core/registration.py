@@ -312,7 +312,7 @@ def warm_up(
     Covers uint16 and float32 depth, distorted and undistorted lenses, and uint8/uint16/float32 channels with both
     interpolations, so that the first real frame runs at full speed. With an empty cache the default method
     (zbuffer, edge completion and the block pass included) compiles in about 60 s on our 2-core machine (its channel
-    kernel more), tmrp in about 43 s more, splat in 2 s, k4a in about 23 s;
+    kernel more), tmrp in about 43 s more, splat in 2 s, k4a in about 30 s;
     from the cache each loads in well under a second. progress, when given, gets a line before each method and
     dtype, every heartbeat_s seconds while it compiles, and when it is ready. channels: True compiles only what
     frames with channels run, False only depth alone (zbuffer has a kernel for each: a node knows which it needs),

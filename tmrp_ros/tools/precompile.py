@@ -5,7 +5,7 @@ tmrp_ros_precompile: compile every registration kernel into numba's cache, so th
 
 The set-up (``scripts/setup_venv.sh``) runs it once after installing; run it again after upgrading numba or
 tmrp_ros. With an empty cache it takes about 78 s for zbuffer (depth alone and with channels are two kernels), 43 s
-for tmrp, 2 s for splat and 23 s for k4a (about 150 s in all) on a 2-core machine; with a full one, a second or
+for tmrp, 2 s for splat and 30 s for k4a (about 155 s in all) on a 2-core machine; with a full one, a second or
 two. numba keeps the cache beside the installed modules,
 or in the user's cache folder when those are read-only (an apt install); ``NUMBA_CACHE_DIR`` moves it.
 """

@@ -72,20 +72,16 @@ def _k4a_quads_ch(
     of a larger one (_draw_quad_ch). custom_flat is custom_out (C, H * W) (a view). each: draw the quads one by one
     with _draw_quad_ch, without the set-up pass.
     """
-    if each:
-        for i in range(i0, i1):
-            n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
-            if n_ok >= 3:
-                _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
-                _draw_quad_ch(corners, y0, y1, width, qc, modes, n_ch, flat, custom_flat)
-        return
-    n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
-    for k in range(n):
-        kind = slots[SLOT_KIND * QUAD_BLOCK + k]
+    if not each:
+        _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
+    for k in range(i1 - i0):
+        kind = _LARGE if each else slots[SLOT_KIND * QUAD_BLOCK + k]
         if kind == _NONE:
             continue
         i = i0 + k
         n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
+        if n_ok < 3:
+            continue
         _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
         if kind == _LARGE:
             _draw_quad_ch(corners, y0, y1, width, qc, modes, n_ch, flat, custom_flat)
@@ -350,13 +346,10 @@ def _k4a_quads_z(
     larger than the slots, where the set-up pass is wasted work). The same float32 arithmetic in the same order, so
     the same bits.
     """
-    if each:
-        for i in range(i0, i1):
-            _draw_quad_z(u, v, z, valid, j, i, y0, y1, width, out)
-        return
-    n = _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
-    for k in range(n):
-        if slots[SLOT_KIND * QUAD_BLOCK + k] == _LARGE:
+    if not each:
+        _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
+    for k in range(i1 - i0):
+        if each or slots[SLOT_KIND * QUAD_BLOCK + k] == _LARGE:  # one call site: inlined once
             _draw_quad_z(u, v, z, valid, j, i0 + k, y0, y1, width, out)
             continue
         for q in range(4):
@@ -440,7 +433,7 @@ def _quad_slots(
     """
     The first pass of _k4a_quads_z and _k4a_quads_ch, without branches; returns the number of quads i1 - i0.
 
-    A call, not inlined: compiled once for both (inlined into each, method k4a compiled in 37 s instead of 23 s), at
+    A call, not inlined: compiled once for both (inlined into each, method k4a compiled in 37 s instead of 23 s at the time), at
     the same speed.
 
     A vertex is valid iff its z > 0 (k4a_vertices writes 0 for the invalid ones and a Z > 0 for the valid), so that

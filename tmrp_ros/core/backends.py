@@ -417,7 +417,7 @@ class K4aBackend(Backend):
         Four bands per thread (the others' 16 are for their per-band buffers, which this kernel has none of).
 
         A quad whose box spans two bands is set up in both: at the bench's k4a experiment 32 bands set up 18 % more
-        blocks than one band, 8 bands 4 %, and on two threads 8 bands took 0.92x of 32 bands' time.
+        blocks than one band, 8 bands 4 %, and on two threads 8 bands took 0.93x of 32 bands' time.
         """
         self.band_rows, self.threads = band_rows_for(self.opts.target.height, per_thread=4)
 

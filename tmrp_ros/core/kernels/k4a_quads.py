@@ -13,7 +13,9 @@ A block of QUAD_BLOCK quads is drawn in two passes. The first, a loop over the q
 at the SDK's sizes) the Z and the edge test of its four pixels. The second goes through the quads in the SDK's order:
 without channels it applies the four pixels without branches (_k4a_quads_z: the SDK's write rule as a minimum of
 keys, _nearer); with channels it takes each quad's corner channels and draws the written pixels' values
-(_k4a_quads_ch). A larger box is drawn pixel by pixel. The same float32 operations in the same order: the same bits.
+(_k4a_quads_ch). A larger box is drawn pixel by pixel, and so is every quad of a block that the raster marks each
+(quads taller than the first pass's boxes, k4a.EACH_ROWS). The same float32 operations in the same order: the same
+bits.
 """
 
 from __future__ import annotations

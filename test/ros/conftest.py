@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import signal
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -24,6 +25,12 @@ rclpy = pytest.importorskip('rclpy')
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Iterator
+
+# A shell starts a background job with SIGINT ignored, and its children inherit that: Python then installs no
+# KeyboardInterrupt handler, and a node or player the tests stop with SIGINT (Ctrl-C) would play on. A handled signal
+# is reset to its default in a child, so handling it here gives the children the Ctrl-C of a foreground run.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _DOMAINS = itertools.count(10 + (os.getpid() % 8) * 10)
 

@@ -19,6 +19,7 @@ from tmrp_ros.ros.params import load_yaml
 from tmrp_ros.testing import write_synthetic_bag
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
     from pathlib import Path
 
 pytestmark = [pytest.mark.ros, pytest.mark.slow]
@@ -31,6 +32,48 @@ def out_text(proc: Any) -> str:
         proc.kill()
     text: str = proc.communicate(timeout=10)[0].decode(errors='replace')[-2000:]
     return text
+
+
+#: The stamp of the priming frame (before the bag's first, 1 s): see _prime.
+PRIME_NS = 500_000_000
+
+
+def _prime(ros_node: Any, bag: Path, answered: Callable[[], bool]) -> bool:
+    """
+    Publish the bag's first frame under the stamp PRIME_NS until ``answered()`` (the node's output for it came back).
+
+    The node is lazy: it skips a frame while its outputs have no subscriber. That its publishers are matched on our
+    side does not make our subscriptions matched on its side: when a discovery message is lost, the other side
+    learns of it seconds later, and the bag's first frame was skipped (about one run in 15 here, with nothing
+    counted). An answered frame proves the whole path, as the node tests' first frame does.
+    """
+    import importlib
+
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_KILTED)
+    first: list[tuple[Any, bytes]] = []
+    with AnyReader([bag]) as reader:
+        for conn, t, raw in reader.messages():
+            if t != reader.start_time:
+                break
+            msg: Any = ts.deserialize_cdr(raw, conn.msgtype)
+            msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(PRIME_NS, 1_000_000_000)
+            pkg, _, name = conn.msgtype.split('/')
+            cls = getattr(importlib.import_module(f'{pkg}.msg'), name)
+            first.append((ros_node.create_publisher(cls, conn.topic, 10), bytes(ts.serialize_cdr(msg, conn.msgtype))))
+    first.sort(key=lambda pub_data: 'image' in pub_data[0].topic_name)  # the camera_infos before the images
+    try:
+        for _ in range(30):
+            for pub, data in first:
+                pub.publish(data)
+            if spin_until(ros_node, answered, 1.0):
+                return True
+        return False
+    finally:
+        for pub, _ in first:
+            ros_node.destroy_publisher(pub)
 
 
 @pytest.mark.parametrize('transport', ['raw', 'compressed'])
@@ -46,6 +89,7 @@ def test_play_into_the_node_equals_offline_registration(
     At a quarter of the recorded rate: the live node drops a frame that is superseded before it is processed
     (latest wins), and a cold CI machine is slow on the first frame.
     """
+    from diagnostic_msgs.msg import DiagnosticArray
     from rosbags.highlevel import AnyReader
     from sensor_msgs.msg import Image
 
@@ -74,6 +118,13 @@ def test_play_into_the_node_equals_offline_registration(
         ros_node.create_subscription(Image, topic, lambda m, t=topic: keep(t, m), 10)
         for topic in ('/cam/depth_registered/image_rect', '/cam/ir_registered/image')
     ]
+    diagnostics: list[str] = []  # the node's last counters, for a failure's message
+    ros_node.create_subscription(
+        DiagnosticArray,
+        '/diagnostics',
+        lambda m: diagnostics.append(' '.join(f'{v.key}={v.value}' for s in m.status for v in s.values)),
+        10,
+    )
     node_args = [
         '--params-file',
         str(config_path('synthetic.yaml')),
@@ -94,7 +145,10 @@ def test_play_into_the_node_equals_offline_registration(
         # with its outputs: the node is lazy and skips frames nobody listens to
         assert spin_until(ros_node, lambda: ros_node.count_subscribers(depth_topic) > 0, STARTUP_S)
         assert spin_until(ros_node, lambda: all(s.get_publisher_count() > 0 for s in subs), 30.0)
-        spin_until(ros_node, lambda: False, 0.5)
+        assert _prime(ros_node, src, lambda: sum(stamp == PRIME_NS for _, stamp in live) == len(subs)), (
+            tmp_path / 'node.log'
+        ).read_text()[-3000:]
+        live.clear()
         player = subprocess.Popen(
             [sys.executable, '-m', 'tmrp_ros.bag', 'play', str(src), '--rate', '0.25', '--wait', '2'],
             env=ros_env,
@@ -103,8 +157,8 @@ def test_play_into_the_node_equals_offline_registration(
         )
         try:
             assert spin_until(ros_node, lambda: len(live) >= len(offline), 60.0), (
-                sorted(live),
-                sorted(offline),
+                sorted(set(offline) - set(live)),
+                diagnostics[-1:],
                 out_text(player),
                 (tmp_path / 'node.log').read_text()[-3000:],
             )

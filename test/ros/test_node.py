@@ -268,6 +268,10 @@ def test_bad_messages_are_dropped_counted_and_survived(ros_env: dict[str, str], 
         assert spin_until(ros_node, lambda: int(diag.get('dropped.encoding', 0)) >= 2, 5.0), diag
     assert int(diag['dropped.input']) >= 1
     assert int(diag['dropped.time_backwards']) >= 1
+    # what came in, per input: every depth message counted, the bad ones too; the camera_infos beside them
+    assert int(diag['received.depth']) == int(diag['frames_in']) >= 2, diag
+    assert int(diag['received.depth_info']) >= 1, diag
+    assert int(diag['received.rgb_info']) >= 1, diag
     # the registered frames' time by stage: each measured, none more than the whole
     stages = [float(diag[f'{k}_ms_median']) for k in ('decode', 'register', 'publish')]
     assert all(0.0 <= ms <= float(diag['processing_ms_median']) for ms in stages), diag

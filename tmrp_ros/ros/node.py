@@ -646,6 +646,7 @@ class RegisterNode(Node):
                 'dropped_total': sum(self._dropped.values()),
                 'dropped': dict(self._dropped),
                 'degraded': dict(self._degraded),
+                'received': dict(self._received),
             }
 
     def _publish_diagnostics(self) -> None:
@@ -675,6 +676,7 @@ class RegisterNode(Node):
             ('dropped_total', s['dropped_total']),
         ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
         values += [(f'degraded.{k}', v) for k, v in sorted(s['degraded'].items())]
+        values += [(f'received.{k}', v) for k, v in sorted(s['received'].items())]
         status.values = [KeyValue(key=k, value=str(val)) for k, val in values]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()

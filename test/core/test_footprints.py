@@ -193,9 +193,11 @@ def test_boundary_samples_are_the_valid_samples_outside_full_cells() -> None:
         full = np.isfinite(corners).all(0) & (corners.max(0) - corners.min(0) <= ratio * corners.min(0))
     inner = np.zeros(z.shape, bool)
     inner[1:-1, 1:-1] = full[:-1, :-1] & full[:-1, 1:] & full[1:, :-1] & full[1:, 1:]
-    samples = np.empty(z.size, np.int64)
-    n = footprints.boundary_samples(z, ratio, np.empty((3, 41), np.uint8), samples)
-    np.testing.assert_array_equal(samples[:n], np.flatnonzero(np.isfinite(z) & ~inner))
+    want = np.flatnonzero(np.isfinite(z) & ~inner)
+    for n_chunks in (1, 2, 3, 8, 29, 30, 40):  # chunks of rows done in parallel: one row each, and more than rows
+        samples = np.full(z.size, -1, np.int64)
+        n = footprints.boundary_samples(z, ratio, np.empty((n_chunks, 3, 41), np.uint8), samples)
+        np.testing.assert_array_equal(samples[:n], want, err_msg=f'{n_chunks} chunks')
 
 
 def test_edge_completion_must_be_a_bool() -> None:

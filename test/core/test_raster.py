@@ -298,3 +298,28 @@ def test_result_does_not_depend_on_the_thread_count(method: str) -> None:
     assert (both > 0).mean() > 0.05  # the splat fills ~9 %, the z-buffer and tmrp ~75 %
     for depth in (one, all_on_one, one_on_all):
         np.testing.assert_array_equal(both, depth)
+
+
+@pytest.mark.parametrize('span', [1, 2])
+def test_block_ranges_are_the_min_and_max_of_each_blocks_valid_rows(span: int) -> None:
+    """Each block's target row range: min and max over its vertices' valid v (inf / -inf when none), as numpy says."""
+    from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges
+
+    rng = np.random.default_rng(11)
+    for hs, ws in ((1, 1), (2, 2), (3, 17), (7, 16), (9, 33), (12, 50), (5, 95)):
+        v = rng.normal(100.0, 40.0, (hs, ws))
+        v[rng.random(v.shape) < 0.3] = np.nan
+        if hs > 3:
+            v[:, : BLOCK + 1] = np.nan  # the first block has no valid vertex
+        n_rows, n_cells = hs - span + 1, ws - span + 1
+        if n_rows < 0 or n_cells < 1:
+            continue
+        lo, hi = _block_ranges(v, span)
+        n_blocks = (n_cells + BLOCK - 1) // BLOCK
+        assert lo.shape == hi.shape == (n_rows, n_blocks)
+        for j in range(n_rows):
+            for blk in range(n_blocks):
+                window = v[j : j + span, blk * BLOCK : min(ws, (blk + 1) * BLOCK + span - 1)]
+                ok = window[np.isfinite(window)]
+                assert lo[j, blk] == (ok.min() if ok.size else np.inf), (hs, ws, j, blk)
+                assert hi[j, blk] == (ok.max() if ok.size else -np.inf), (hs, ws, j, blk)

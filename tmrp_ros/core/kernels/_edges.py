@@ -28,6 +28,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from tmrp_ros.core.kernels._select import _fmax, _fmin
+
 FILTER_NONE = 0
 FILTER_MIN = 1
 FILTER_MAX = 2
@@ -44,27 +46,55 @@ def _block_ranges(v: np.ndarray, span: int) -> tuple[np.ndarray, np.ndarray]:
     Target row range of each block of BLOCK cells (span = 2) or pixels (span = 1) of each source row.
 
     Returns lo, hi of shape (Hs - span + 1, n_blocks): min and max of the valid v over the block's vertices
-    (inf / -inf when none is valid).
+    (inf / -inf when none is valid). Each vertex row is read once: its blocks' extents (_row_ranges), then a cell row's
+    are those of its two vertex rows.
     """
     hs, ws = v.shape
-    n_rows = hs - span + 1
+    n_rows = max(hs - span + 1, 0)
     n_cells = ws - span + 1
     n_blocks = (n_cells + BLOCK - 1) // BLOCK
-    lo = np.full((max(n_rows, 0), n_blocks), np.inf)
-    hi = np.full((max(n_rows, 0), n_blocks), -np.inf)
-    for j in prange(max(n_rows, 0)):
+    lo = np.empty((n_rows, n_blocks))
+    hi = np.empty((n_rows, n_blocks))
+    if span == 1 or n_rows == 0:
+        for j in prange(n_rows):
+            _row_ranges(v, j, span, lo[j], hi[j])
+        return lo, hi
+    row_lo = np.empty((hs, n_blocks))
+    row_hi = np.empty((hs, n_blocks))
+    for j in prange(hs):
+        _row_ranges(v, j, span, row_lo[j], row_hi[j])
+    for j in prange(n_rows):
         for blk in range(n_blocks):
-            a = np.inf
-            b = -np.inf
-            i_end = min(ws, (blk + 1) * BLOCK + span - 1)
-            for s in range(span):
-                for i in range(blk * BLOCK, i_end):
-                    y = v[j + s, i]
-                    a = min(a, y)
-                    b = max(b, y)
-            lo[j, blk] = a
-            hi[j, blk] = b
+            lo[j, blk] = _fmin(row_lo[j, blk], row_lo[j + 1, blk])
+            hi[j, blk] = _fmax(row_hi[j, blk], row_hi[j + 1, blk])
     return lo, hi
+
+
+@njit(cache=True, nogil=True)
+def _row_ranges(v: np.ndarray, j: int, span: int, lo: np.ndarray, hi: np.ndarray) -> None:
+    """
+    Min and max of the valid v of vertex row j over each block's span - 1 + BLOCK vertices into lo, hi (n_blocks,).
+
+    Four running extents a block, four columns apart (their chains overlap), as selects (numba's min and max of
+    floats are calls).
+    """
+    ws = v.shape[1]
+    for blk in range(lo.shape[0]):
+        i = blk * BLOCK
+        i_end = min(ws, (blk + 1) * BLOCK + span - 1)
+        a0, a1, a2, a3 = np.inf, np.inf, np.inf, np.inf
+        b0, b1, b2, b3 = -np.inf, -np.inf, -np.inf, -np.inf
+        while i + 4 <= i_end:
+            y0, y1, y2, y3 = v[j, i], v[j, i + 1], v[j, i + 2], v[j, i + 3]
+            a0, a1, a2, a3 = _fmin(a0, y0), _fmin(a1, y1), _fmin(a2, y2), _fmin(a3, y3)
+            b0, b1, b2, b3 = _fmax(b0, y0), _fmax(b1, y1), _fmax(b2, y2), _fmax(b3, y3)
+            i += 4
+        while i < i_end:
+            y = v[j, i]
+            a0, b0 = _fmin(a0, y), _fmax(b0, y)
+            i += 1
+        lo[blk] = _fmin(_fmin(a0, a1), _fmin(a2, a3))
+        hi[blk] = _fmax(_fmax(b0, b1), _fmax(b2, b3))
 
 
 @njit(cache=True, nogil=True)

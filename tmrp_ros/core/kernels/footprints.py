@@ -41,6 +41,9 @@ if TYPE_CHECKING:
 #: Boundary samples per chunk whose footprints' row range is checked against a band at once.
 CHUNK = 32
 
+#: boundary_samples splits the source rows into SAMPLE_CHUNKS chunks that its threads take in parallel.
+SAMPLE_CHUNKS = 8
+
 #: Columns of a footprint row (footprint_quads): [0:8] the corners' target (u, v); [8] the sample's target Z (NaN:
 #: no footprint); [9] the lowest corner v; [10:12] the sample's target (u, v); [12] its 1/Z; [13:15] the 1/Z plane's
 #: gradient (per pixel in x, in y) over the footprint; [15:23] per edge k (corner k -> k + 1) its row bound
@@ -73,7 +76,7 @@ def _cells_ok(z: np.ndarray, j: int, ratio: float, out: np.ndarray) -> None:
         out[i] = (zmax - zmin <= ratio * zmin) and not invalid
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, parallel=True)
 def boundary_samples(z: np.ndarray, ratio: float, rows: np.ndarray, samples: np.ndarray) -> int:
     """
     The boundary samples: valid samples not inside the drawn mesh on all sides, in raster order.
@@ -83,20 +86,39 @@ def boundary_samples(z: np.ndarray, ratio: float, rows: np.ndarray, samples: np.
     draw both triangles when its extremes are the corners off its split diagonal; its samples count as boundary
     samples, which costs only their footprints' drawing (a footprint never changes what the mesh drew).
     z (Hs, Ws) float64 is the vertex plane of target Z (NaN = invalid); ratio the z-buffer's discontinuity ratio;
-    rows (3, Ws) uint8 scratch. Writes the flat indices j * Ws + i into samples (>= Hs * Ws,) int64 and returns
-    their number. Serial: one vectorized pass over the cells, cheaper than waking the threads for it (measured).
+    rows (K, 3, Ws) uint8 scratch for K chunks of source rows, done in parallel (one vectorized pass over each
+    chunk's cells). Writes the flat indices j * Ws + i into samples (>= Hs * Ws,) int64 and returns their number.
     """
     hs, ws = z.shape
-    n = 0
-    for j in range(hs):
+    n_chunks = min(rows.shape[0], max(hs, 1))
+    counts = np.zeros(n_chunks, np.int64)
+    for c in prange(n_chunks):
+        j0 = c * hs // n_chunks
+        j1 = (c + 1) * hs // n_chunks
+        # a chunk writes from its first pixel's index on: its samples never pass its own pixels
+        counts[c] = _boundary_rows(z, ratio, j0, j1, rows[c], samples, j0 * ws) - j0 * ws
+    n = counts[0]
+    for c in range(1, n_chunks):  # pack the chunks' runs (each moves down: in order, no overlap hazard)
+        start = (c * hs // n_chunks) * ws
+        for m in range(counts[c]):
+            samples[n + m] = samples[start + m]
+        n += counts[c]
+    return int(n)
+
+
+@njit(cache=True, nogil=True)
+def _boundary_rows(z: np.ndarray, ratio: float, j0: int, j1: int, rows: np.ndarray, samples: np.ndarray, n: int) -> int:
+    """boundary_samples of source rows j0 <= j < j1 into samples from n on; returns the end (rows (3, Ws) scratch)."""
+    hs, ws = z.shape
+    for j in range(j0, j1):
         if j == 0 or j == hs - 1 or ws < 3:
             for i in range(ws):
                 if not math.isnan(z[j, i]):
                     samples[n] = j * ws + i
                     n += 1
             continue
-        if j == 1:
-            _cells_ok(z, 0, ratio, rows[1])
+        if j == max(j0, 1):
+            _cells_ok(z, j - 1, ratio, rows[1])
         rows[0, :] = rows[1, :]
         _cells_ok(z, j, ratio, rows[1])
         flags = rows[2]

@@ -44,8 +44,8 @@ def _prime(ros_node: Any, bag: Path, answered: Callable[[], bool]) -> bool:
 
     The node is lazy: it skips a frame while its outputs have no subscriber. That its publishers are matched on our
     side does not make our subscriptions matched on its side: when a discovery message is lost, the other side
-    learns of it seconds later, and the bag's first frame was skipped (about one run in 15 here, with nothing
-    counted). An answered frame proves the whole path, as the node tests' first frame does.
+    learns of it seconds later, and the bag's first frame was skipped (about one run in 15 here; /diagnostics counts
+    it as skipped.no_subscriber). An answered frame proves the whole path, as the node tests' first frame does.
     """
     import importlib
 

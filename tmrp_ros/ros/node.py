@@ -133,6 +133,7 @@ class RegisterNode(Node):
         self._reg_built: tuple[Any, ...] | None = None  # (source, target, extrinsic, options) of _registration
         self._target_info: CameraInfo | None = None
         self._received: collections.Counter[str] = collections.Counter()  # per input topic key
+        self._skipped_no_subscriber = 0  # depth frames not registered because no output had a subscriber (lazy)
         self._warned_at: dict[str, float] = {}  # drop reason -> last warning (monotonic)
         self._last_out = time.monotonic()
 
@@ -330,6 +331,8 @@ class RegisterNode(Node):
             self._frames_in += 1
             self._received['depth'] += 1
         if not self._has_subscribers():
+            with self._lock:
+                self._skipped_no_subscriber += 1
             return
         self._offer(_stamp_ns(msg.header.stamp), depth=msg)
 
@@ -647,6 +650,7 @@ class RegisterNode(Node):
                 'dropped': dict(self._dropped),
                 'degraded': dict(self._degraded),
                 'received': dict(self._received),
+                'skipped_no_subscriber': self._skipped_no_subscriber,
             }
 
     def _publish_diagnostics(self) -> None:
@@ -674,6 +678,7 @@ class RegisterNode(Node):
                 for k in ('processing', 'decode', 'register', 'publish')
             ),
             ('dropped_total', s['dropped_total']),
+            ('skipped.no_subscriber', s['skipped_no_subscriber']),
         ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
         values += [(f'degraded.{k}', v) for k, v in sorted(s['degraded'].items())]
         values += [(f'received.{k}', v) for k, v in sorted(s['received'].items())]

@@ -213,19 +213,17 @@ def _quad_channels(
             qc[c, 2] = qc[c, 0] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
     elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
         for c in range(n_ch):
+            qc[c, 1] = qc[c, 2]
             if modes[c] == NEAREST:
-                qc[c, 1] = qc[c, 2]
                 qc[c, 2] = qc[c, 3]
             else:
-                qc[c, 1] = qc[c, 2]
                 qc[c, 2] = math.floor((qc[c, 2] + qc[c, 3]) / 2)
     else:  # BL <- BR, then BR <- mid(TR, BR)
         for c in range(n_ch):
+            qc[c, 3] = qc[c, 2]
             if modes[c] == NEAREST:
-                qc[c, 3] = qc[c, 2]
                 qc[c, 2] = qc[c, 1]
             else:
-                qc[c, 3] = qc[c, 2]
                 qc[c, 2] = math.floor((qc[c, 1] + qc[c, 2]) / 2)
 
 

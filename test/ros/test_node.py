@@ -310,8 +310,8 @@ def test_no_subscriber_no_processing(ros_env: dict[str, str], ros_node: Any, tmp
     with _pair(ros_env, tmp_path, [*SMALL, '-p', 'rate:=5.0'], [*NODE, '-p', 'diagnostics_period:=0.5']):
         assert spin_until(ros_node, lambda: int(diag.get('frames_in', 0)) >= 5, STARTUP_S), diag
         assert diag['frames_out'] == '0'
-        # each one skipped and counted (one may be between the two counts of a snapshot)
-        assert 0 <= int(diag['frames_in']) - int(diag['skipped.no_subscriber']) <= 1, diag
+        # each one skipped and counted
+        assert diag['skipped.no_subscriber'] == diag['frames_in'], diag
         outputs: list[Any] = []
         ros_node.create_subscription(Image, 'depth_registered/image_rect', outputs.append, 10)
         assert spin_until(ros_node, lambda: len(outputs) >= 2, 30.0)

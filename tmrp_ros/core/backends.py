@@ -228,8 +228,8 @@ class ZbufferBackend(_BandBackend):
         super().__init__(opts)
         self.corner_rays = footprints.corner_ray_planes(opts.source) if opts.edge_completion else None
         hs, ws = opts.source.height, opts.source.width
-        #: per calibration: room for every source pixel as a boundary sample, cell-flag rows per chunk of rows; the footprint
-        #: rows grow to the largest frame's count (at most 1.5x it, the allocation is amortised)
+        #: per calibration: room for every source pixel as a boundary sample, cell-flag rows per chunk of rows; the
+        #: footprint rows grow to the largest frame's count (at most 1.5x it, the allocation is amortised)
         self._samples = np.empty(hs * ws, np.int64)
         self._depth_f32 = np.empty((hs, ws), np.float32)
         self._rows = np.empty((footprints.SAMPLE_CHUNKS, 3, ws), np.uint8)

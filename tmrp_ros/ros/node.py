@@ -327,14 +327,13 @@ class RegisterNode(Node):
             self._wake.notify_all()
 
     def _on_depth(self, msg: Image) -> None:
+        lazy = not self._has_subscribers()
         with self._lock:
             self._frames_in += 1
             self._received['depth'] += 1
-        if not self._has_subscribers():
-            with self._lock:
-                self._skipped_no_subscriber += 1
-            return
-        self._offer(_stamp_ns(msg.header.stamp), depth=msg)
+            self._skipped_no_subscriber += lazy
+        if not lazy:
+            self._offer(_stamp_ns(msg.header.stamp), depth=msg)
 
     def _on_rgb_image(self, msg: Any) -> None:
         with self._lock:

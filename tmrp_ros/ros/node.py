@@ -21,12 +21,11 @@ from __future__ import annotations
 
 import collections
 import dataclasses
-import statistics
 import threading
 import time
 from typing import TYPE_CHECKING, Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray
 from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 from rclpy.node import Node
 from rclpy.qos_overriding_options import QoSOverridingOptions
@@ -39,6 +38,7 @@ from tmrp_ros.process.memory import keep_large_allocations
 from tmrp_ros.process.threads import concurrent_launches_safe, configure_threading
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.compressed import message_to_array
+from tmrp_ros.ros.diagnostics import NodeCounters, diagnostic_status
 from tmrp_ros.ros.executable import spin_node, usage, wants_help
 from tmrp_ros.ros.outputs import Outputs, qos_from_name
 from tmrp_ros.ros.params import PARAMETERS, ParameterError, Settings, build_extrinsic, validate
@@ -113,16 +113,7 @@ class RegisterNode(Node):
         self._wake = threading.Condition(self._lock)
         self._slot: _Frame | None = None
         self._stop = False
-        self._dropped: collections.Counter[str] = collections.Counter()
-        #: frames published with something missing (unguided for want of an RGB image, no points), by reason
-        self._degraded: collections.Counter[str] = collections.Counter()
-        self._frames_in = 0
-        self._frames_out = 0
-        self._latency_ms: collections.deque[float] = collections.deque(maxlen=200)
-        self._process_ms: collections.deque[float] = collections.deque(maxlen=200)
-        #: per stage of _process (milliseconds, the last 200 frames): decoding the inputs, registering, publishing
-        self._stage_ms = {stage: collections.deque[float](maxlen=200) for stage in ('decode', 'register', 'publish')}
-        self._out_times: collections.deque[float] = collections.deque(maxlen=200)
+        self._counts = NodeCounters()  # under _lock
         self._depth_info: CameraInfo | None = None
         self._rgb_info: CameraInfo | None = None
         self._info_generation = 0
@@ -132,8 +123,6 @@ class RegisterNode(Node):
         self._reg_key: tuple[Any, ...] | None = None
         self._reg_built: tuple[Any, ...] | None = None  # (source, target, extrinsic, options) of _registration
         self._target_info: CameraInfo | None = None
-        self._received: collections.Counter[str] = collections.Counter()  # per input topic key
-        self._skipped_no_subscriber = 0  # depth frames not registered because no output had a subscriber (lazy)
         self._warned_at: dict[str, float] = {}  # drop reason -> last warning (monotonic)
         self._last_out = time.monotonic()
 
@@ -310,7 +299,7 @@ class RegisterNode(Node):
 
     def _on_depth_info(self, msg: CameraInfo) -> None:
         with self._lock:
-            self._received['depth_info'] += 1
+            self._counts.received['depth_info'] += 1
             old = self._depth_info
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
@@ -319,7 +308,7 @@ class RegisterNode(Node):
 
     def _on_rgb_info(self, msg: CameraInfo) -> None:
         with self._lock:
-            self._received['rgb_info'] += 1
+            self._counts.received['rgb_info'] += 1
             old = self._rgb_info
             if old is None or msgconv.camera_info_key(old) != msgconv.camera_info_key(msg):
                 self._info_generation += 1
@@ -329,21 +318,21 @@ class RegisterNode(Node):
     def _on_depth(self, msg: Image) -> None:
         lazy = not self._has_subscribers()
         with self._lock:
-            self._frames_in += 1
-            self._received['depth'] += 1
-            self._skipped_no_subscriber += lazy
+            self._counts.frames_in += 1
+            self._counts.received['depth'] += 1
+            self._counts.skipped_no_subscriber += lazy
         if not lazy:
             self._offer(_stamp_ns(msg.header.stamp), depth=msg)
 
     def _on_rgb_image(self, msg: Any) -> None:
         with self._lock:
-            self._received['rgb_image'] += 1
+            self._counts.received['rgb_image'] += 1
             self._rgb_images.append((_stamp_ns(msg.header.stamp), msg))
             self._wake.notify_all()  # a worker waiting for the RGB image of its frame
 
     def _on_channel(self, name: str, msg: Image) -> None:
         with self._lock:
-            self._received[f'channel:{name}'] += 1
+            self._counts.received[f'channel:{name}'] += 1
         if not self._has_subscribers():
             return
         self._offer(_stamp_ns(msg.header.stamp), channel=(name, msg))
@@ -363,14 +352,14 @@ class RegisterNode(Node):
                 while len(self._pending) > max(2, 2 * self._settings.values['queue_size']):
                     _, old = self._pending.popitem(last=False)
                     if old.depth is not None:
-                        self._dropped['incomplete'] += 1
+                        self._counts.dropped['incomplete'] += 1
                 return
             del self._pending[stamp]
             for older in [s for s in self._pending if s < stamp]:
                 if self._pending.pop(older).depth is not None:
-                    self._dropped['incomplete'] += 1
+                    self._counts.dropped['incomplete'] += 1
             if self._slot is not None:
-                self._dropped['superseded'] += 1
+                self._counts.dropped['superseded'] += 1
             self._slot = frame
             self._wake.notify()
 
@@ -414,11 +403,13 @@ class RegisterNode(Node):
 
     def _drop(self, reason: str, text: str) -> None:
         """Count a dropped frame; warn at most once per _WARN_PERIOD_S for each reason (rclpy throttles per call site)."""
-        self._count(self._dropped, reason, f'dropped a frame ({reason}, {{n}} so far): {text}')
+        self._count(self._counts.dropped, reason, f'dropped a frame ({reason}, {{n}} so far): {text}')
 
     def _degrade(self, reason: str, text: str) -> None:
         """Count a frame published without something it should have had (no guide, no points); warn as _drop."""
-        self._count(self._degraded, reason, f'published a frame without its best ({reason}, {{n}} so far): {text}')
+        self._count(
+            self._counts.degraded, reason, f'published a frame without its best ({reason}, {{n}} so far): {text}'
+        )
 
     def _count(self, counter: collections.Counter[str], reason: str, warning: str) -> None:
         now = time.monotonic()
@@ -435,7 +426,7 @@ class RegisterNode(Node):
         """After WAIT_WARN_S without a registered frame, say which topics the node waits on and what they got."""
         with self._lock:
             idle = time.monotonic() - self._last_out
-            received = dict(self._received)
+            received = dict(self._counts.received)
         if idle < WAIT_WARN_S:
             return
         if not self._has_subscribers():
@@ -447,7 +438,7 @@ class RegisterNode(Node):
             return
         parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in self._input_topics()]
         with self._lock:
-            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._dropped.items()))
+            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._counts.dropped.items()))
         self.get_logger().warning(
             f'no frame registered for {idle:.0f} s; waiting on '
             + ', '.join(parts)
@@ -582,14 +573,9 @@ class RegisterNode(Node):
         now_ns = self.get_clock().now().nanoseconds
         t_end = time.perf_counter()
         with self._lock:
-            self._frames_out += 1
-            self._process_ms.append(1000.0 * (t_end - t_start))
-            self._stage_ms['decode'].append(1000.0 * (t_register - t_decode))
-            self._stage_ms['register'].append(1000.0 * (t_publish - t_register))
-            self._stage_ms['publish'].append(1000.0 * (t_end - t_publish))
-            self._latency_ms.append((now_ns - _stamp_ns(header.stamp)) / 1e6)
-            self._out_times.append(time.monotonic())
+            stages = (t_register - t_decode, t_publish - t_register, t_end - t_publish)
             self._last_out = time.monotonic()
+            self._counts.frame_out(t_end - t_start, stages, (now_ns - _stamp_ns(header.stamp)) / 1e6, self._last_out)
 
     def _rgb_near(self, stamp: int, max_offset_s: float) -> Any:
         """The RGB image nearest the depth stamp within max_offset_s (waiting up to that long for it), or None."""
@@ -635,56 +621,12 @@ class RegisterNode(Node):
     def stats(self) -> dict[str, Any]:
         """Counters and medians, as published on /diagnostics."""
         with self._lock:
-            now = time.monotonic()
-            recent = [t for t in self._out_times if now - t < 5.0]
-            rate = (len(recent) - 1) / (recent[-1] - recent[0]) if len(recent) > 1 and recent[-1] > recent[0] else 0.0
-            return {
-                'frames_in': self._frames_in,
-                'frames_out': self._frames_out,
-                'rate_hz': rate,
-                'latency_ms_median': statistics.median(self._latency_ms) if self._latency_ms else float('nan'),
-                'processing_ms_median': statistics.median(self._process_ms) if self._process_ms else float('nan'),
-                **{f'{k}_ms_median': statistics.median(ms) if ms else float('nan') for k, ms in self._stage_ms.items()},
-                'dropped_total': sum(self._dropped.values()),
-                'dropped': dict(self._dropped),
-                'degraded': dict(self._degraded),
-                'received': dict(self._received),
-                'skipped_no_subscriber': self._skipped_no_subscriber,
-            }
+            return self._counts.snapshot(time.monotonic())
 
     def _publish_diagnostics(self) -> None:
-        s = self.stats()
-        status = DiagnosticStatus()
-        status.name = f'{self.get_fully_qualified_name()}: registration'
-        status.hardware_id = 'tmrp_ros'
-        problems = {k: v for k, v in s['dropped'].items() if k != 'superseded'}
-        if problems:
-            status.level = DiagnosticStatus.WARN
-            status.message = 'dropping frames: ' + ', '.join(f'{k} {v}' for k, v in sorted(problems.items()))
-        elif s['frames_out'] == 0:
-            status.level = DiagnosticStatus.WARN
-            status.message = 'no frame registered yet'
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = f'{s["rate_hz"]:.1f} Hz'
-        values = [
-            ('frames_in', s['frames_in']),
-            ('frames_out', s['frames_out']),
-            ('rate_hz', f'{s["rate_hz"]:.2f}'),
-            ('latency_ms_median', f'{s["latency_ms_median"]:.1f}'),
-            *(
-                (f'{k}_ms_median', f'{s[f"{k}_ms_median"]:.1f}')
-                for k in ('processing', 'decode', 'register', 'publish')
-            ),
-            ('dropped_total', s['dropped_total']),
-            ('skipped.no_subscriber', s['skipped_no_subscriber']),
-        ] + [(f'dropped.{k}', v) for k, v in sorted(s['dropped'].items())]
-        values += [(f'degraded.{k}', v) for k, v in sorted(s['degraded'].items())]
-        values += [(f'received.{k}', v) for k, v in sorted(s['received'].items())]
-        status.values = [KeyValue(key=k, value=str(val)) for k, val in values]
         arr = DiagnosticArray()
         arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
+        arr.status = [diagnostic_status(self.stats(), f'{self.get_fully_qualified_name()}: registration')]
         self._pub_diag.publish(arr)
 
     def destroy_node(self) -> None:

@@ -330,3 +330,27 @@ def test_out_with_the_guide_and_bad_outs() -> None:
         reg.register(frame.depth_mm, out=ro)
     with pytest.raises(InputError, match='numpy array'):
         reg.register(frame.depth_mm, out=[[0]])  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize('band_rows', [1, 5, 37, 360])
+def test_zbuffer_output_does_not_depend_on_its_bands(band_rows: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    """
+    The bands follow the thread count: any banding gives the same bits (mesh, edge completion, IR and labels).
+
+    A cell or a footprint that spans bands is drawn in each, clipped to its rows.
+    """
+    from tmrp_ros.core import backends
+    from tmrp_ros.core.tmrp import band_rows_for
+
+    source, target, t, frame = _scene()
+    want_depth, want_channels = _registered('zbuffer')
+    want_mm = Registration(source, target, t, 'zbuffer').register(frame.depth_mm).depth
+    threads = band_rows_for(target.height)[1]
+    monkeypatch.setattr(backends, 'band_rows_for', lambda height, per_thread=8: (band_rows, threads))
+    reg = Registration(source, target, t, 'zbuffer', channel_interpolation={'labels': 'nearest'})
+    assert reg.backend.band_rows == band_rows
+    res = reg.register(frame.depth_m, {'ir': frame.ir, 'labels': frame.labels})
+    np.testing.assert_array_equal(res.depth, want_depth)
+    for name in ('ir', 'labels'):
+        np.testing.assert_array_equal(res.channels[name], want_channels[name])
+    np.testing.assert_array_equal(reg.register(frame.depth_mm).depth, want_mm)

@@ -414,7 +414,7 @@ class K4aBackend(Backend):
 
     def _set_up_bands(self) -> None:
         """
-        Four bands per thread (the others' 16 are for their per-band buffers, which this kernel has none of).
+        Four bands per thread (the others' 8 are for their per-band buffers, which this kernel has none of).
 
         A quad whose box spans two bands is set up in both: at the bench's k4a experiment 32 bands set up 18 % more
         blocks than one band, 8 bands 4 %, and on two threads 8 bands took 0.93x of 32 bands' time.

@@ -56,8 +56,14 @@ def filter_code(name: str) -> int:
         raise InputError(msg) from None
 
 
-def band_rows_for(height: int, per_thread: int = 16) -> tuple[int, int]:
-    """(rows per band, thread count): about per_thread bands per thread, at least 4 rows each, bands divisible by threads."""
+def band_rows_for(height: int, per_thread: int = 8) -> tuple[int, int]:
+    """
+    (rows per band, thread count): about per_thread bands per thread, at least 4 rows each, bands divisible by threads.
+
+    A cell whose rows span two bands is set up in both, and every band costs a pass over the source rows: 8 a thread
+    measured 0.95-0.98x the time of 16 at #1, the D435 and the Azure Kinect sizes (the z-buffer alone and with IR,
+    quiet and with one core busy) and 0.99-1.04x at #2, the same output (one process, alternating).
+    """
     threads = max(1, numba.get_num_threads())
     n_bands = max(threads, min(per_thread * threads, height // 4))
     n_bands -= n_bands % threads

@@ -82,6 +82,7 @@ class TmrpScratch:
         self.arrays = (
             np.empty((t, (tmrp_setup.LANE_FIELDS + 2 * c) * tmrp_setup.LANE_PLANE)),  # lane-pass state
             np.empty((t, r // tmrp_setup.MARK_ROWS, w // tmrp_setup.MARK_COLS), np.bool_),  # groups of marked pixels
+            np.empty((t, 2 * r), np.int64),  # each tile row's first and last marked column
         )
 
     def run(

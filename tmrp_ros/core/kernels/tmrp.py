@@ -169,6 +169,7 @@ def _tmrp_lanes(
     track_best: bool,
     st: np.ndarray,
     rb: np.ndarray,
+    marks: np.ndarray,
 ) -> None:
     """
     One step of the lane pass for one cell: its four triangle slots (lane constants in t, rows in rb).
@@ -182,7 +183,8 @@ def _tmrp_lanes(
     crack-free), and at x the barycentrics are la = ca(y) + ba * x, .... Steps (see TMRP_ROWS): _SUM_ALL every
     contribution; _REFERENCE the first min (sgn = 1) or max (sgn = -1) of V of each marked pixel; _KEEP the
     contributions of marked pixels in their reference's window (all without a filter, sgn = 0), with the
-    single-contribution value.
+    single-contribution value. The later two visit only the lanes between the row's first and last marked pixel
+    (marks, see _mark): only marked pixels change there.
     """
     tw = t.shape[0] // (4 * QUAD_LANES)
     slot = tw * QUAD_LANES  # each slot's field 0 in t at lane + s * slot
@@ -211,6 +213,7 @@ def _tmrp_lanes(
     f_mark = np.uint64(_F_MARK * LANE_PLANE)
     f_ri = np.uint64(_F_RI * LANE_PLANE)
     f_rj = np.uint64(_F_RJ * LANE_PLANE)
+    xo = x0 - xt0  # lane k is tile column xo + k
     if step == _REFERENCE:
         va0, vb0, vc0 = t[_f(b0, _TSLOT)] * sgn, t[_f(b0, _TSLOT + 1)] * sgn, t[_f(b0, _TSLOT + 2)] * sgn
         va1, vb1, vc1 = t[_f(b1, _TSLOT)] * sgn, t[_f(b1, _TSLOT + 1)] * sgn, t[_f(b1, _TSLOT + 2)] * sgn
@@ -218,13 +221,16 @@ def _tmrp_lanes(
         va3, vb3, vc3 = t[_f(b3, _TSLOT)] * sgn, t[_f(b3, _TSLOT + 1)] * sgn, t[_f(b3, _TSLOT + 2)] * sgn
         f_rv = np.uint64(_F_RV * LANE_PLANE)
         for r in range(yb - ya + 1):
+            ka, kb = _marked_lanes(marks, ya + r - y0, xo, n_lanes)
+            if ka >= kb:
+                continue
             rg, e1, e2, e3 = _records(lane, r)
             lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
             lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
             lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1)], rb[_f(e2, 2)], rb[_f(e2, 3)], rb[_f(e2, 4)]
             lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
             base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
-            for k in range(n_lanes):
+            for k in range(ka, kb):
                 fk = float(np.int32(k))  # int32: see the kernels package
                 fx = fx0 + fk
                 p = base + np.uint64(k)
@@ -256,6 +262,9 @@ def _tmrp_lanes(
         sv_at = np.uint64((LANE_FIELDS + c) * LANE_PLANE)
         sg_at = np.uint64((LANE_FIELDS + n_ch + c) * LANE_PLANE)
         for r in range(yb - ya + 1):
+            ka, kb = (0, n_lanes) if step == _SUM_ALL else _marked_lanes(marks, ya + r - y0, xo, n_lanes)
+            if ka >= kb:
+                continue
             rg, e1, e2, e3 = _records(lane, r)
             lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
             lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
@@ -304,7 +313,7 @@ def _tmrp_lanes(
             else:
                 # _KEEP: Σw and the count only with channel 0 (the last); the others count locally
                 last = c == 0
-                for k in range(n_lanes):
+                for k in range(ka, kb):
                     fk = float(np.int32(k))
                     fx = fx0 + fk
                     p = base + np.uint64(k)
@@ -341,13 +350,16 @@ def _tmrp_lanes(
     fa3, fb3, fc3 = t[_f(b3, 31)], t[_f(b3, 32)], t[_f(b3, 33)]
     keep = step == _KEEP
     for r in range(yb - ya + 1):
+        ka, kb = _marked_lanes(marks, ya + r - y0, xo, n_lanes) if keep else (0, n_lanes)
+        if ka >= kb:
+            continue
         rg, e1, e2, e3 = _records(lane, r)
         lo0, hi0, ca0, cb0, cc0 = rb[rg], rb[_f(rg, 1)], rb[_f(rg, 2)], rb[_f(rg, 3)], rb[_f(rg, 4)]
         lo1, hi1, ca1, cb1, cc1 = rb[e1], rb[_f(e1, 1)], rb[_f(e1, 2)], rb[_f(e1, 3)], rb[_f(e1, 4)]
         lo2, hi2, ca2, cb2, cc2 = rb[e2], rb[_f(e2, 1)], rb[_f(e2, 2)], rb[_f(e2, 3)], rb[_f(e2, 4)]
         lo3, hi3, ca3, cb3, cc3 = rb[e3], rb[_f(e3, 1)], rb[_f(e3, 2)], rb[_f(e3, 3)], rb[_f(e3, 4)]
         base = np.uint64((ya + r - y0) * _STRIDE + x0 - xt0)
-        for k in range(n_lanes):
+        for k in range(ka, kb):
             fk = float(np.int32(k))
             fx = fx0 + fk
             p = base + np.uint64(k)
@@ -371,6 +383,12 @@ def _tmrp_lanes(
             bw, bv = _lane_best(i3, la, lb, lc, fa3, fb3, fc3, bw, bv)
             st[np.uint64(_F_BW * LANE_PLANE) + p] = bw
             st[np.uint64(_F_BV * LANE_PLANE) + p] = bv
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _marked_lanes(marks: np.ndarray, tr: int, xo: int, n_lanes: int) -> tuple[int, int]:
+    """The lanes ka <= k < kb of tile row tr that hold its marked pixels, for a cell whose lane k is column xo + k."""
+    return max(0, marks[tr] - xo), min(n_lanes, marks[TMRP_ROWS + tr] - xo + 1)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -443,6 +461,7 @@ def _tmrp_lane_pass(
     track_best: bool,
     st: np.ndarray,
     groups: np.ndarray,
+    marks: np.ndarray,
 ) -> None:
     """
     One step of the lane pass (see TMRP_ROWS) for every cell reaching the tile, in row-major order.
@@ -491,7 +510,7 @@ def _tmrp_lane_pass(
                         _tmrp_lanes(
                             tb, c, int(qb[QB_X0 * QUAD_LANES + c]), int(qb[QB_X1 * QUAD_LANES + c]),
                             int(qb[QB_YA * QUAD_LANES + c]), int(qb[QB_YB * QUAD_LANES + c]), y0, xt0, float(j * ws + i),
-                            step, sgn, track_best, st, rbb,
+                            step, sgn, track_best, st, rbb, marks,
                         )  # fmt: skip
                         continue
                 n, cu0, cu1 = _valid_corners(u, j, i, idx)
@@ -507,7 +526,7 @@ def _tmrp_lane_pass(
                     x0, x1, ya, yb = _tmrp_quad(u, v, vals, j, i, xt0, xt1, y0, y1, t, rb)
                     if x0 <= x1:
                         _tmrp_lanes(
-                            t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
+                            t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat, marks,
                         )  # fmt: skip
                     continue
                 n_tri = 0
@@ -534,7 +553,7 @@ def _tmrp_lane_pass(
                     yb = max(yb, ti[s, 3])
                 _tmrp_rows(t, ti, n_tri, x0, ya, yb, n_ch, rb)
                 _tmrp_lanes(
-                    t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat,
+                    t_flat, lane0, x0, x1, ya, yb, y0, xt0, cell, step, sgn, track_best, st, rb_flat, marks,
                 )  # fmt: skip
 
 
@@ -546,6 +565,7 @@ def raster_tmrp(
     filter_mode: int,
     s_state: np.ndarray,
     s_groups: np.ndarray,
+    s_marks: np.ndarray,
     out: np.ndarray,
     best_vertex: np.ndarray,
     plane0: np.ndarray,
@@ -560,7 +580,7 @@ def raster_tmrp(
     (0, 0) and then not tracked. plane0 (H, W) of any numeric dtype, unless (0, 0), takes channel 0 instead of out[0],
     converted as finish_plane converts with conv = (scale, round (0 or 1), lo, hi, fill). Per-thread tile scratch, allocated once by the caller: s_state (threads,
     (LANE_FIELDS + 2 C) * LANE_PLANE) float64 and s_groups (threads, TMRP_ROWS // MARK_ROWS, TMRP_TILE_COLS //
-    MARK_COLS) bool.
+    MARK_COLS) bool and s_marks (threads, 2 * TMRP_ROWS) int64.
     """
     height = out.shape[1]
     width = out.shape[2]
@@ -585,14 +605,17 @@ def raster_tmrp(
         cols = xt1 - xt0 + 1
         st = s_state[tid]
         groups = s_groups[tid]
+        marks = s_marks[tid]
         _lane_reset(st, rows, cols, n_ch, track_best)
         # the step as a plain int64, not a literal: one compiled lane pass instead of three (tmrp compiled in 65 s,
         # now 41 s), the same speed (measured in one process: within 3 % either way at #1 and #2)
-        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups)
-        if _mark(st, rows, cols, n_ch, sgn != 0.0, groups):
+        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups, marks)
+        if _mark(st, rows, cols, n_ch, sgn != 0.0, groups, marks):
             if sgn != 0.0:
-                _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups)
-            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups)
+                _tmrp_lane_pass(
+                    u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups, marks
+                )
+            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups, marks)
         _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
 
 
@@ -627,12 +650,15 @@ def _lane_reset(st: np.ndarray, rows: int, cols: int, n_ch: int, track_best: boo
 
 
 @njit(cache=True, nogil=True, **BORROWING)
-def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, groups: np.ndarray) -> bool:
+def _mark(
+    st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, groups: np.ndarray, marks: np.ndarray
+) -> bool:
     """
     Mark the pixels the _REFERENCE and _KEEP steps re-do, and empty their sums.
 
     Marked: a single contribution (its value is its own, not w·val / w), or (filtered) contributions from more than
-    one cell. Fills the marked plane and groups (see MARK_ROWS); returns whether any pixel is marked.
+    one cell. Fills the marked plane, groups (see MARK_ROWS) and marks: each tile row r's first and last marked
+    column at r and TMRP_ROWS + r (cols and -1 where none); returns whether any pixel is marked.
     """
     groups[:] = False
     any_marked = False
@@ -646,12 +672,17 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
             m = (st[f_n + p] == 1.0) | (filtered & (st[np.uint64(_F_CELL * LANE_PLANE) + p] == -2.0))
             st[f_mark + p] = select(m, 1.0, 0.0)
             n_marked += int(select(m, 1, 0))
+        marks[r] = cols
+        marks[TMRP_ROWS + r] = -1
         if n_marked == 0:
             continue
         any_marked = True
+        first = cols
         for xl in range(cols):
             p = at + np.uint64(xl)
             if st[f_mark + p] > 0.0:
+                first = min(first, xl)
+                marks[TMRP_ROWS + r] = xl
                 groups[r // MARK_ROWS, xl // MARK_COLS] = True
                 st[p] = 0.0
                 st[f_n + p] = 0.0
@@ -660,6 +691,7 @@ def _mark(st: np.ndarray, rows: int, cols: int, n_ch: int, filtered: bool, group
                 st[np.uint64(_F_RV * LANE_PLANE) + p] = np.inf
                 for c in range(n_ch):
                     st[np.uint64((LANE_FIELDS + c) * LANE_PLANE) + p] = 0.0
+        marks[r] = first
     return any_marked
 
 

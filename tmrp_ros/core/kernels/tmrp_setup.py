@@ -38,7 +38,8 @@ from tmrp_ros.core.kernels._jit import BORROWING
 #: through pixel centres) and pixels with a single contribution (whose value is that contribution's own, not
 #: w·val / w) are marked, and two more steps re-do them exactly, visiting only the cells that reach a marked group:
 #: _REFERENCE finds each marked pixel's first min (max) of V and its dominant vertex, _KEEP sums the contributions
-#: in that vertex's window.
+#: in that vertex's window. Those two steps run a cell's lanes only between each row's first and last marked pixel
+#: (the rest of a cell's box stays as _SUM_ALL left it): at #1 and #2 0.73-0.79x the kernel's time, the same bits.
 TMRP_ROWS = 32
 TMRP_TILE_COLS = 512
 

@@ -76,6 +76,7 @@ BAD_ARGUMENTS = [
     ('tmrp_bench', ['--methods', 'zbuffer,bilinear'], ('bilinear', 'zbuffer')),
     ('tmrp_bench', ['--experiments', '3'], ('3', 'k4a')),
     ('tmrp_bench', ['--frames', 'many'], ('many',)),
+    ('tmrp_bench', ['--rate', '0'], ('--rate', '0')),
     ('tmrp_ros_precompile', ['--methods', 'fast'], ('fast', 'tmrp')),
     ('tmrp_e2e_bench', ['--method', 'fast'], ('fast', 'zbuffer')),
     ('tmrp_soak', ['--minutes', '0'], ('--minutes',)),

@@ -16,7 +16,9 @@ and against it, how much of the second core the frame used).
 ``--load`` measures what a shared robot computer does to each method: in each child, the quiet 1-thread time, the
 quiet time on every core, and the time on every core while an unrelated CPU-bound process (a spinning Python
 interpreter) occupies one core, all in the same process, the three phases alternating in rounds, with the ratio
-loaded / quiet 1-thread. ``--threading``
+loaded / quiet 1-thread. ``--rate HZ`` starts the method's frames at that rate instead of back to back, as a live
+camera delivers them: the process idles between frames, and on a virtual machine that costs the first parallel
+regions after each idle stretch their second core (the README's *Threading* has the figures). ``--threading``
 picks the threading set-up to compare: ``passive`` (what every executable uses, :mod:`tmrp_ros.process.threads`),
 ``spin`` (libgomp's default: no wait policy, idle threads spin a while), ``active`` (spin for ever), ``workqueue``
 or ``tbb`` (when installed).
@@ -77,17 +79,24 @@ def _rss_mib() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
-def frame_times(reg: Any, depth_frames: list[Any], frames: int, cpu: list[float] | None = None) -> list[float]:
+def frame_times(
+    reg: Any, depth_frames: list[Any], frames: int, cpu: list[float] | None = None, period_s: float = 0.0
+) -> list[float]:
     """
     Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed).
 
     With ``cpu``, also the CPU seconds of each call (this process, all its threads: ``time.process_time``) appended
     to it. CPU time is what the frame cost the machine: on a noisy host it moves less than wall time, and against
-    wall time it shows how well the threads were used and how long idle threads spun.
+    wall time it shows how well the threads were used and how long idle threads spun. With ``period_s`` > 0 the calls
+    start period_s apart, as a camera's frames arrive (the process idles between them; a call that overruns its
+    period starts the next at once); 0 runs them back to back.
     """
     reg.register(depth_frames[0])
     times = []
+    start = time.perf_counter()
     for k in range(frames):
+        if period_s > 0.0:
+            time.sleep(max(0.0, start + k * period_s - time.perf_counter()))
         c0 = time.process_time()
         t0 = time.perf_counter()
         reg.register(depth_frames[k % len(depth_frames)])
@@ -146,12 +155,14 @@ class BusyCore:
         self._proc.wait()
 
 
-def _load_times(reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5) -> dict[str, Any]:
+def _load_times(
+    reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5, period_s: float = 0.0
+) -> dict[str, Any]:
     """
     Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy.
 
     The three phases alternate in rounds (frames / rounds frames each), so that a busy stretch of the host itself
-    falls on all three alike.
+    falls on all three alike; period_s as frame_times.
     """
     import numba
 
@@ -163,11 +174,11 @@ def _load_times(reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5)
     with BusyCore() as load:
         for _ in range(rounds):
             numba.set_num_threads(1)
-            one += frame_times(reg, depth_frames, per)
+            one += frame_times(reg, depth_frames, per, period_s=period_s)
             numba.set_num_threads(threads)
-            every += frame_times(reg, depth_frames, per)
+            every += frame_times(reg, depth_frames, per, period_s=period_s)
             load.busy(True)
-            loaded += frame_times(reg, depth_frames, per)
+            loaded += frame_times(reg, depth_frames, per, period_s=period_s)
             load.busy(False)
     return {
         'quiet1_ms': 1000 * statistics.median(one),
@@ -177,8 +188,13 @@ def _load_times(reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5)
     }
 
 
-def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, Any]:
-    """Time one method (and cv2.registerDepth, or the load figures) in this process; returns the figures."""
+def _child(experiment: str, method: str, frames: int, load: bool, rate_hz: float | None = None) -> dict[str, Any]:
+    """
+    Time one method (and cv2.registerDepth, or the load figures) in this process; returns the figures.
+
+    rate_hz: the method's frames start at that rate (see frame_times), in the load phases too; None: back to back.
+    cv2 and rs.align are always timed back to back.
+    """
     import cv2
     import numpy as np
 
@@ -190,10 +206,11 @@ def _child(experiment: str, method: str, frames: int, load: bool) -> dict[str, A
     depth_frames = [render_frame(source, t=0.25 * k).depth_mm for k in range(4)]
     rss_before = _rss_mib()
     reg = cal.registration(method) if cal is not None else Registration(source, target, t, method)  # type: ignore[arg-type]
+    period_s = 1.0 / rate_hz if rate_hz else 0.0
     if load:
-        return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames)}
+        return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames, period_s=period_s)}
     cpu_times: list[float] = []
-    times = frame_times(reg, depth_frames, frames, cpu_times)
+    times = frame_times(reg, depth_frames, frames, cpu_times, period_s)
     rss_peak = _rss_mib()
     rt = t.matrix.astype(np.float32)
     cv_times = []
@@ -304,12 +321,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--quality', action='store_true', help='also print fill/error on the ray-cast truth')
     parser.add_argument('--load', action='store_true', help='quiet 1 thread, quiet, and one core busy (see above)')
     parser.add_argument('--threading', choices=THREADING, default='passive', help='threading set-up (see above)')
+    parser.add_argument(
+        '--rate',
+        type=_positive_float,
+        default=None,
+        metavar='HZ',
+        help="start the method's frames at this rate, as a camera's arrive (default: back to back; see above)",
+    )
     parser.add_argument('--child', nargs=2, metavar=('EXPERIMENT', 'METHOD'), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         _set_up_threading(args.threading)
         keep_large_allocations()  # as every executable: image-sized buffers stay in the heap (process.memory)
-        print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load)))
+        print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load, args.rate)))
         return 0
     from tmrp_ros.process.threads import configure_threading
 
@@ -317,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
         f'tmrp_ros core bench: {os.cpu_count()} CPUs, medians over {args.frames} frames, each method in its own '
         f'process (peak RSS is that process), threading {args.threading}, image-sized buffers kept in the heap'
         + ('' if args.load else ', cv2.registerDepth timed in the same process')
+        + (f"; the method's frames paced at {args.rate:g} Hz (idle between them)" if args.rate else '')
     )
     if not args.load:
         print(
@@ -344,6 +369,7 @@ def main(argv: list[str] | None = None) -> int:
         for method in args.methods:
             cmd = [sys.executable, '-m', 'tmrp_ros.bench.core', '--frames', str(args.frames), '--child', exp, method]
             cmd += ['--threading', args.threading] + (['--load'] if args.load else [])
+            cmd += ['--rate', repr(args.rate)] if args.rate else []
             out = subprocess.run(cmd, check=False, capture_output=True, text=True)
             if out.returncode != 0:
                 last = (out.stderr.strip().splitlines() or ['no output'])[-1]
@@ -388,6 +414,17 @@ def _positive_int(text: str) -> int:
         value = 0
     if value < 1:
         msg = f'{text!r} is not a positive integer'
+        raise argparse.ArgumentTypeError(msg)
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = 0.0
+    if not (0.0 < value < float('inf')):
+        msg = f'{text!r} is not a positive number'
         raise argparse.ArgumentTypeError(msg)
     return value
 

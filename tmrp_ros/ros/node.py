@@ -427,6 +427,7 @@ class RegisterNode(Node):
         with self._lock:
             idle = time.monotonic() - self._last_out
             received = dict(self._counts.received)
+            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._counts.dropped.items()))
         if idle < WAIT_WARN_S:
             return
         if not self._has_subscribers():
@@ -437,8 +438,6 @@ class RegisterNode(Node):
             )
             return
         parts = [f'{self.resolve_topic_name(t)} ({received.get(k, 0)} received)' for k, t in self._input_topics()]
-        with self._lock:
-            drops = ', '.join(f'{k} {n}' for k, n in sorted(self._counts.dropped.items()))
         self.get_logger().warning(
             f'no frame registered for {idle:.0f} s; waiting on '
             + ', '.join(parts)

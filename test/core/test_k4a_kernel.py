@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from tmrp_ros.core.kernels import k4a
+from tmrp_ros.core.kernels.k4a_channels import _k4a_quads_ch
+from tmrp_ros.core.kernels.k4a_quads import LINEAR, NEAREST, QUAD_BLOCK, SLOT_FIELDS
 
 NO_CHANNEL = np.zeros(0, np.float32)
 
@@ -64,7 +66,7 @@ def _raster(
 @pytest.mark.parametrize('kind', ['sdk', 'fine', 'coarse', 'aligned', 'fold', 'chaos', 'jumps', 'tiny', 'nan', 'holes'])
 def test_depth_only_path_equals_the_channel_path(kind: str) -> None:
     """
-    Without channels the quads take the vectorized two-pass path; with one, the SDK's branches per pixel. Same depth.
+    Without channels the quads take the depth-only passes; with one, the channel passes (k4a_channels). Same depth.
 
     The fields cover boxes of at most 2 x 2 pixels and larger ones, one invalid corner, folds and ties, depth jumps,
     Z that rounds to 0, NaN and infinite vertices, and bands of 1 to 50 rows.
@@ -78,6 +80,47 @@ def test_depth_only_path_equals_the_channel_path(kind: str) -> None:
         np.testing.assert_array_equal(depth_only, with_channel)
         drawn += int((depth_only > 0).sum())
     assert drawn > 400
+
+
+@pytest.mark.parametrize('kind', ['sdk', 'fine', 'coarse', 'aligned', 'fold', 'chaos', 'jumps', 'nan', 'holes'])
+def test_channel_slots_equal_the_quads_drawn_one_by_one(kind: str) -> None:
+    """
+    The channel passes (slot values computed over a block at once) give the bits of drawing each quad pixel by pixel.
+
+    One by one (each) is the SDK's per-pixel path with its corner channels; the slots path computes small boxes' values
+    in the vectorized passes, substitutes of one invalid corner included, for NEAREST and LINEAR channels of 8 and 16
+    bits. Every block of every quad row into one band of 50 x 70 pixels.
+    """
+    rng = np.random.default_rng(sum(map(ord, kind)) + 1)
+    u, v, z, valid = _mesh(rng, kind)
+    height, width = 50, 70
+    modes = np.array([NEAREST, LINEAR, LINEAR, NEAREST], np.int64)
+    n_ch = modes.shape[0]
+    highs = (65536, 65536, 256, 7)  # 16-bit, 16-bit, 8-bit, a few labels
+    custom = np.stack([rng.integers(0, high, u.shape) for high in highs]).astype(np.float32)
+    hs, ws = u.shape
+    results = []
+    for each in (False, True):
+        out = np.zeros((height, width), np.uint16)
+        custom_out = np.full((n_ch, height, width), 3.0, np.float32)
+        qc = np.empty((n_ch, 4), np.float32)
+        slots = np.empty(SLOT_FIELDS * QUAD_BLOCK, np.int32)
+        wts = np.empty(16 * QUAD_BLOCK, np.float32)
+        vals = np.empty(4 * n_ch * QUAD_BLOCK, np.float32)
+        flat, custom_flat = out.reshape(-1), custom_out.reshape(n_ch, -1)
+        for j in range(1, hs):
+            for blk in range(k4a.n_quad_blocks(ws)):
+                i0, i1 = 1 + blk * QUAD_BLOCK, min(ws, 1 + (blk + 1) * QUAD_BLOCK)
+                _k4a_quads_ch(
+                    u, v, z, valid, custom, modes, j, i0, i1, 0, height, width, n_ch, qc, slots, wts, vals, out,
+                    flat, custom_flat, each,
+                )  # fmt: skip
+        results.append((out, custom_out))
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    np.testing.assert_array_equal(results[0][1], results[1][1])
+    written = results[0][0] > 0
+    assert written.sum() > 300
+    assert (results[0][1][:, written] != 3.0).mean() > 0.9  # the channels were drawn where Z was
 
 
 def test_quad_extents_are_the_valid_rows_of_each_block() -> None:

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from tmrp_ros.core.kernels.k4a_channels import _k4a_quads_ch
 from tmrp_ros.core.kernels.k4a_quads import (
     LINEAR,
     NEAREST,
@@ -25,7 +26,6 @@ from tmrp_ros.core.kernels.k4a_quads import (
     SLOT_FIELDS,
     _fmax,
     _fmin,
-    _k4a_quads_ch,
     _k4a_quads_z,
 )
 
@@ -169,6 +169,8 @@ def k4a_raster(
                 custom_out[c, y, :] = invalid_custom[c]
         qc = np.empty((max(n_ch, 1), 4), np.float32)
         slots = np.empty(SLOT_FIELDS * QUAD_BLOCK, np.int32)
+        wts = np.empty(16 * QUAD_BLOCK, np.float32)
+        slot_vals = np.empty(4 * max(n_ch, 1) * QUAD_BLOCK, np.float32)
         for j in range(1, hs):
             # the midpoint substitutes stay inside the hull of the original vertices, so a block whose valid
             # vertices miss the band draws nothing in it (quads keep the SDK's order: the culling changes no bit)
@@ -201,6 +203,8 @@ def k4a_raster(
                         n_ch,
                         qc,
                         slots,
+                        wts,
+                        slot_vals,
                         out,
                         flat,
                         custom_flat,

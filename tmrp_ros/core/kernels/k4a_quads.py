@@ -10,17 +10,14 @@ with +0.5, and written iff the pixel is empty or strictly nearer; custom channel
 
 A block of QUAD_BLOCK quads is drawn in two passes. The first, a loop over the quads that vectorizes
 (_quad_slots), computes each quad's corners, substitutes and box, and for a box of at most 2 x 2 pixels (most quads
-at the SDK's sizes) the Z and the edge test of its four pixels. The second goes through the quads in the SDK's order:
-without channels it applies the four pixels without branches (_k4a_quads_z: the SDK's write rule as a minimum of
-keys, _nearer); with channels it takes each quad's corner channels and draws the written pixels' values
-(_k4a_quads_ch). A larger box is drawn pixel by pixel, and so is every quad of a block that the raster marks each
-(quads taller than the first pass's boxes, k4a.EACH_ROWS). The same float32 operations in the same order: the same
-bits.
+at the SDK's sizes) the Z and the edge test of its four pixels. The second goes through the quads in the SDK's order
+and applies the four pixels without branches (_k4a_quads_z: the SDK's write rule as a minimum of keys, _nearer). A
+larger box is drawn pixel by pixel, and so is every quad of a block that the raster marks each (quads taller than the
+first pass's boxes, k4a.EACH_ROWS). The same float32 operations in the same order: the same bits. With custom
+channels the same passes carry the slots' weights and values: :mod:`.k4a_channels`.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numba import njit
@@ -42,189 +39,6 @@ def _area(ax: np.float32, ay: np.float32, bx: np.float32, by: np.float32, cx: np
     """The SDK's A(a, b, c) = (c_y - a_y)(b_x - a_x) - (c_x - a_x)(b_y - a_y), float32."""
     area: np.float32 = (cy - ay) * (bx - ax) - (cx - ax) * (by - ay)
     return area
-
-
-@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
-def _k4a_quads_ch(
-    u: np.ndarray,
-    v: np.ndarray,
-    z: np.ndarray,
-    valid: np.ndarray,
-    custom: np.ndarray,
-    modes: np.ndarray,
-    j: int,
-    i0: int,
-    i1: int,
-    y0: int,
-    y1: int,
-    width: int,
-    n_ch: int,
-    qc: np.ndarray,
-    slots: np.ndarray,
-    out: np.ndarray,
-    flat: np.ndarray,
-    custom_flat: np.ndarray,
-    each: bool,
-) -> None:
-    """
-    With channels: the quads i0 <= i < i1 of quad row j, in the SDK's order, drawn into target rows y0 <= y < y1.
-
-    The first pass is _k4a_quads_z's (_quad_slots); the second takes each quad's corner channels (_quad_channels,
-    into qc (max(C, 1), 4) float32) and draws its pixels with _draw_pixel, the slots' of a small box and every pixel
-    of a larger one (_draw_quad_ch). custom_flat is custom_out (C, H * W) (a view). each: draw the quads one by one
-    with _draw_quad_ch, without the set-up pass.
-    """
-    if not each:
-        _quad_slots(u, v, z, j, i0, i1, y0, y1, width, slots)
-    for k in range(i1 - i0):
-        kind = _LARGE if each else slots[SLOT_KIND * QUAD_BLOCK + k]
-        if kind == _NONE:
-            continue
-        i = i0 + k
-        n_ok, k0, k1, k2, k3, corners = _quad_corners(u, v, z, valid, j, i)
-        if n_ok < 3:
-            continue
-        _quad_channels(custom, modes, j, i, n_ch, n_ok, k0, k1, k2, k3, qc)
-        if kind == _LARGE:
-            _draw_quad_ch(corners, y0, y1, width, qc, modes, n_ch, flat, custom_flat)
-            continue
-        fx = slots[SLOT_X * QUAD_BLOCK + k]
-        fy = slots[SLOT_Y * QUAD_BLOCK + k]
-        for q in range(4):
-            # a slot outside the box has key _MISS: the pixel it computes (beyond the box) is never written
-            px = F32(fx + (q & 1))
-            py = F32(fy + (q >> 1))
-            kq = np.uint64(k) + np.uint64((SLOT_KEY + q) * QUAD_BLOCK)
-            at = np.uint64(slots[kq - np.uint64((SLOT_KEY - SLOT_AT) * QUAD_BLOCK)])
-            _draw_pixel(corners, px, py, slots[kq], at, qc, modes, n_ch, flat, custom_flat)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _draw_quad_ch(
-    corners: tuple[np.float32, ...],
-    y0: int,
-    y1: int,
-    width: int,
-    qc: np.ndarray,
-    modes: np.ndarray,
-    n_ch: int,
-    flat: np.ndarray,
-    custom_flat: np.ndarray,
-) -> None:
-    """Every pixel of a quad's box (corners substituted, its channels in qc) clipped to rows y0 <= y < y1, if drawn."""
-    x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3 = corners
-    drawn, fx0, fx1, fy0, fy1 = _quad_box(
-        x0, y0c, z0, x1, y1c, z1, x2, y2c, z2, x3, y3c, z3, float(width), float(y0), float(y1)
-    )
-    if not drawn:
-        return
-    for y in range(np.int64(fy0), np.int64(fy1)):
-        py = F32(y)
-        for x in range(np.int64(fx0), np.int64(fx1)):
-            px = F32(x)
-            at = np.uint64(y * width + x)
-            _draw_pixel(corners, px, py, _slot(corners, px, py, True), at, qc, modes, n_ch, flat, custom_flat)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _draw_pixel(
-    corners: tuple[np.float32, ...],
-    px: np.float32,
-    py: np.float32,
-    key: np.int32,
-    at: np.uint64,
-    qc: np.ndarray,
-    modes: np.ndarray,
-    n_ch: int,
-    flat: np.ndarray,
-    custom_flat: np.ndarray,
-) -> None:
-    """
-    Pixel at (flat index; (px, py) its coordinates) of a quad whose _slot key is key: Z and the channels, as the SDK.
-
-    Without branches on the pixel's test: a pixel that is not written gets back what it held.
-    """
-    cur = np.int32(flat[at])
-    cur_key = _key_of(cur)
-    write = key < cur_key
-    flat[at] = np.uint16((key if write else cur_key) & np.int32(0xFFFF))
-    if not write:
-        return
-    s, a1, a2, below = _weights(corners, px, py)
-    wsum = a1 + s + a2
-    for c in range(n_ch):
-        q0 = qc[c, 0]
-        q2 = qc[c, 2]
-        qi = qc[c, 3] if below else qc[c, 1]
-        if modes[c] == NEAREST:  # the SDK's two-level test
-            val = (q2 if a1 > a2 else q0) if a1 > s else (qi if s > a2 else q0)
-        else:
-            lin = (a1 * q2 + s * qi + a2 * q0) / wsum if wsum != 0 else F32(0.0)
-            val = _floor_as_int64(lin + F32(0.5))
-        custom_flat[c, at] = val
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _floor_as_int64(x: np.float32) -> np.float32:
-    """
-    float32(int64(floor(x))) as x86 computes it (math.floor's value, as the SDK's cast), without the conversions.
-
-    The conversion of NaN, an infinity or a value beyond the int64 range gives int64's minimum there.
-    """
-    fl = np.floor(x)
-    return fl if (fl >= F32(-9.223372e18)) & (fl < F32(9.223372e18)) else F32(-9.223372e18)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _quad_channels(
-    custom: np.ndarray,
-    modes: np.ndarray,
-    j: int,
-    i: int,
-    n_ch: int,
-    n_ok: np.int64,
-    k0: bool,
-    k1: bool,
-    k2: bool,
-    k3: bool,
-    qc: np.ndarray,
-) -> None:
-    """
-    The channel values of quad (j, i)'s corners TL, TR, BR, BL into qc (max(C, 1), 4), with the SDK's substitutes.
-
-    An invalid corner's entry keeps a stale value that the substitutions never read.
-    """
-    for c in range(n_ch):
-        if k0:
-            qc[c, 0] = custom[c, j - 1, i - 1]
-        if k1:
-            qc[c, 1] = custom[c, j - 1, i]
-        if k2:
-            qc[c, 2] = custom[c, j, i]
-        if k3:
-            qc[c, 3] = custom[c, j, i - 1]
-    if n_ok != 3:
-        return
-    if not k0:  # TL <- mid(TR, BL)
-        for c in range(n_ch):
-            qc[c, 0] = qc[c, 2] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
-    elif not k2:  # BR <- mid(TR, BL)
-        for c in range(n_ch):
-            qc[c, 2] = qc[c, 0] if modes[c] == NEAREST else math.floor((qc[c, 1] + qc[c, 3]) / 2)
-    elif not k1:  # TR <- BR, then BR <- mid(BR, BL)
-        for c in range(n_ch):
-            qc[c, 1] = qc[c, 2]
-            if modes[c] == NEAREST:
-                qc[c, 2] = qc[c, 3]
-            else:
-                qc[c, 2] = math.floor((qc[c, 2] + qc[c, 3]) / 2)
-    else:  # BL <- BR, then BR <- mid(TR, BR)
-        for c in range(n_ch):
-            qc[c, 3] = qc[c, 2]
-            if modes[c] == NEAREST:
-                qc[c, 2] = qc[c, 1]
-            else:
-                qc[c, 2] = math.floor((qc[c, 1] + qc[c, 2]) / 2)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -305,13 +119,15 @@ def _quad_box(
 
 
 #: The fields of the slots of _k4a_quads_z, in units of QUAD_BLOCK int32: 4 pixel indices, 4 keys (Z, or _MISS), kind,
-#: the box's first column and row.
+#: the box's first column and row; for _k4a_quads_ch also the quad's substitute case (0 none, 1 TL, 2 BR, 3 TR, 4 BL
+#: invalid; _quad_slots_w).
 SLOT_AT = 0
 SLOT_KEY = 4
 SLOT_KIND = 8
 SLOT_X = 9
 SLOT_Y = 10
-SLOT_FIELDS = 11
+SLOT_CASE = 11
+SLOT_FIELDS = 12
 _MISS = 0x10001
 _NONE = 0
 _SMALL = 1
@@ -400,11 +216,14 @@ def _weights(
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')
-def _slot(corners: tuple[np.float32, ...], px: np.float32, py: np.float32, inside: bool) -> np.int32:
+def _slot(
+    corners: tuple[np.float32, ...], px: np.float32, py: np.float32, inside: bool
+) -> tuple[np.int32, np.float32, np.float32, np.float32, bool]:
     """
-    Z in mm of pixel (px, py) of a quad where inside and the SDK's edge test hold, else _MISS, as the SDK computes Z.
+    A pixel's key and weights: (Z in mm, or _MISS, then _weights' s, a1, a2, below) of pixel (px, py) of a quad.
 
-    corners: x, y, z of TL, TR, BR, BL (substituted).
+    The key is Z as the SDK computes it where inside and the SDK's edge test hold, else _MISS. corners: x, y, z of TL,
+    TR, BR, BL (substituted).
     """
     zero = F32(0.0)
     s, a1, a2, below = _weights(corners, px, py)
@@ -414,7 +233,7 @@ def _slot(corners: tuple[np.float32, ...], px: np.float32, py: np.float32, insid
     q = (a1 * brz + s * iz + a2 * tlz) / wsum
     zz = q if wsum != zero else zero
     z16 = np.int32(np.uint16(zz + F32(0.5)))
-    return z16 if inside & (a1 >= zero) & (a2 > zero) else np.int32(_MISS)
+    return (z16 if inside & (a1 >= zero) & (a2 > zero) else np.int32(_MISS)), s, a1, a2, below
 
 
 @njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
@@ -431,13 +250,57 @@ def _quad_slots(
     slots: np.ndarray,
 ) -> int:
     """
-    The first pass of _k4a_quads_z and _k4a_quads_ch, without branches; returns the number of quads i1 - i0.
+    The first pass of _k4a_quads_z, without branches; returns the number of quads i1 - i0 (see _slot_lanes).
 
-    A call, not inlined: compiled once for both (inlined into each, method k4a compiled in 37 s instead of 23 s at the time), at
-    the same speed.
+    A call, not inlined: compiled once (inlined into its caller, method k4a compiled in 37 s instead of 23 s at the
+    time), at the same speed.
+    """
+    return _slot_lanes(u, v, z, j, i0, i1, y0, y1, width, slots, slots[:0], False)
 
-    A vertex is valid iff its z > 0 (k4a_vertices writes 0 for the invalid ones and a Z > 0 for the valid), so that
-    the loop reads three arrays (each one more stream for the vectorizer's alias checks).
+
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+def _quad_slots_w(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    slots: np.ndarray,
+    wts: np.ndarray,
+) -> int:
+    """
+    _quad_slots for _k4a_quads_ch: also each quad's substitute case (SLOT_CASE) and its slots' weights.
+
+    wts (4 * 4 * QUAD_BLOCK,) float32: slot q's s, a1, a2 and below (1 or 0) at (4 * q + field) * QUAD_BLOCK + quad.
+    """
+    return _slot_lanes(u, v, z, j, i0, i1, y0, y1, width, slots, wts, True)
+
+
+@njit(cache=True, nogil=True, error_model='numpy', inline='always')
+def _slot_lanes(
+    u: np.ndarray,
+    v: np.ndarray,
+    z: np.ndarray,
+    j: int,
+    i0: int,
+    i1: int,
+    y0: int,
+    y1: int,
+    width: int,
+    slots: np.ndarray,
+    wts: np.ndarray,
+    with_weights: bool,
+) -> int:
+    """
+    The quads' first pass: corners, substitutes, box, and the Z and edge test of a small box's four pixels (slots).
+
+    Inlined into _quad_slots and _quad_slots_w, so that with_weights is a constant in each (the depth-only loop stores
+    no weights). A vertex is valid iff its z > 0 (k4a_vertices writes 0 for the invalid ones and a Z > 0 for the
+    valid), so that the loop reads three arrays (each one more stream for the vectorizer's alias checks).
     """
     half = F32(0.5)
     zero = F32(0.0)
@@ -510,11 +373,37 @@ def _quad_slots(
         slots[(SLOT_AT + 1) * QUAD_BLOCK + k] = at + np.int32(1) if small & wide else parked[1]
         slots[(SLOT_AT + 2) * QUAD_BLOCK + k] = at + w32 if small & tall else parked[2]
         slots[(SLOT_AT + 3) * QUAD_BLOCK + k] = at + w32 + np.int32(1) if small & wide & tall else parked[3]
-        slots[SLOT_KEY * QUAD_BLOCK + k] = _slot(corners, fx0, fy0, small)
-        slots[(SLOT_KEY + 1) * QUAD_BLOCK + k] = _slot(corners, xb, fy0, small & wide)
-        slots[(SLOT_KEY + 2) * QUAD_BLOCK + k] = _slot(corners, fx0, yb, small & tall)
-        slots[(SLOT_KEY + 3) * QUAD_BLOCK + k] = _slot(corners, xb, yb, small & wide & tall)
+        w0 = _slot(corners, fx0, fy0, small)
+        w1 = _slot(corners, xb, fy0, small & wide)
+        w2 = _slot(corners, fx0, yb, small & tall)
+        w3 = _slot(corners, xb, yb, small & wide & tall)
+        slots[SLOT_KEY * QUAD_BLOCK + k] = w0[0]
+        slots[(SLOT_KEY + 1) * QUAD_BLOCK + k] = w1[0]
+        slots[(SLOT_KEY + 2) * QUAD_BLOCK + k] = w2[0]
+        slots[(SLOT_KEY + 3) * QUAD_BLOCK + k] = w3[0]
+        if with_weights:
+            slots[SLOT_CASE * QUAD_BLOCK + k] = (
+                np.int32(1)
+                if s_tl
+                else (np.int32(2) if s_br else (np.int32(3) if s_tr else np.int32(4 if s_bl else 0)))
+            )
+            _store_weights(wts, k, np.uint64(0), w0[1], w0[2], w0[3], w0[4])
+            _store_weights(wts, k, np.uint64(1), w1[1], w1[2], w1[3], w1[4])
+            _store_weights(wts, k, np.uint64(2), w2[1], w2[2], w2[3], w2[4])
+            _store_weights(wts, k, np.uint64(3), w3[1], w3[2], w3[3], w3[4])
     return n
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _store_weights(
+    wts: np.ndarray, k: np.uint64, q: np.uint64, s: np.float32, a1: np.float32, a2: np.float32, below: bool
+) -> None:
+    """Slot q of quad k's weights into wts (see _quad_slots_w)."""
+    at = q * np.uint64(4 * QUAD_BLOCK) + k
+    wts[at] = s
+    wts[at + np.uint64(QUAD_BLOCK)] = a1
+    wts[at + np.uint64(2 * QUAD_BLOCK)] = a2
+    wts[at + np.uint64(3 * QUAD_BLOCK)] = F32(1.0) if below else F32(0.0)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', inline='always')

@@ -112,8 +112,8 @@ def test_channel_slots_equal_the_quads_drawn_one_by_one(kind: str) -> None:
             for blk in range(k4a.n_quad_blocks(ws)):
                 i0, i1 = 1 + blk * QUAD_BLOCK, min(ws, 1 + (blk + 1) * QUAD_BLOCK)
                 _k4a_quads_ch(
-                    u, v, z, valid, custom, modes, j, i0, i1, 0, height, width, n_ch, qc, slots, wts, vals, out,
-                    flat, custom_flat, each,
+                    u, v, z, valid, custom, modes, j, i0, i1, 0, height, width, n_ch, qc, slots, wts, vals, flat,
+                    custom_flat, each,
                 )  # fmt: skip
         results.append((out, custom_out))
     np.testing.assert_array_equal(results[0][0], results[1][0])

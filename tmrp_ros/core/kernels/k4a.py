@@ -205,7 +205,6 @@ def k4a_raster(
                         slots,
                         wts,
                         slot_vals,
-                        out,
                         flat,
                         custom_flat,
                         each,

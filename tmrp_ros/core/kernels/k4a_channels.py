@@ -64,7 +64,6 @@ def _k4a_quads_ch(
     slots: np.ndarray,
     wts: np.ndarray,
     vals: np.ndarray,
-    out: np.ndarray,
     flat: np.ndarray,
     custom_flat: np.ndarray,
     each: bool,
@@ -76,8 +75,8 @@ def _k4a_quads_ch(
     into wts), then per channel _quad_values (each slot's value into vals (C * 4 * QUAD_BLOCK,) float32). The last
     applies the slots in the SDK's order: Z as _k4a_quads_z, and a written pixel takes its slot's values. A larger
     box is drawn pixel by pixel with its corner channels (_quad_channels into qc (max(C, 1), 4) float32,
-    _draw_quad_ch). custom_flat is custom_out (C, H * W) (a view). each: draw the quads one by one with
-    _draw_quad_ch, without the first passes.
+    _draw_quad_ch). flat is the depth out (H * W,) uint16 and custom_flat custom_out (C, H * W), both views. each:
+    draw the quads one by one with _draw_quad_ch, without the first passes.
     """
     if not each:
         _quad_slots_w(u, v, z, j, i0, i1, y0, y1, width, slots, wts)
@@ -140,10 +139,10 @@ def _quad_values(
         case = slots[np.uint64(SLOT_CASE * QUAD_BLOCK) + k]
         # the substitutes (_quad_channels): 1 TL <- mid(TR, BL); 2 BR <- mid(TR, BL); 3 TR <- BR, BR <- mid(BR, BL);
         # 4 BL <- BR, BR <- mid(TR, BR) (NEAREST: the corner _quad_channels copies)
-        m13 = _half_floor(q1, q3) if linear else q2
-        n0 = m13 if case == 1 else q0
+        h13 = _half_floor(q1, q3)
+        n0 = (h13 if linear else q2) if case == 1 else q0
         n2 = (
-            (_half_floor(q1, q3) if linear else q0)
+            (h13 if linear else q0)
             if case == 2
             else (
                 (_half_floor(q2, q3) if linear else q3)
@@ -159,11 +158,8 @@ def _quad_values(
             a1 = wts[at + np.uint64(QUAD_BLOCK)]
             a2 = wts[at + np.uint64(2 * QUAD_BLOCK)]
             qi = n3 if wts[at + np.uint64(3 * QUAD_BLOCK)] != zero else n1
-            wsum = a1 + s + a2
-            near = (n2 if a1 > a2 else n0) if a1 > s else (qi if s > a2 else n0)  # the SDK's two-level test
-            lin = (a1 * n2 + s * qi + a2 * n0) / wsum
-            lin_val = _floor_as_int64((lin if wsum != zero else zero) + F32(0.5))
-            vals[np.uint64((4 * c + q) * QUAD_BLOCK) + k] = lin_val if linear else near
+            lin = _linear_value(s, a1, a2, n0, n2, qi)
+            vals[np.uint64((4 * c + q) * QUAD_BLOCK) + k] = lin if linear else _nearest_value(s, a1, a2, n0, n2, qi)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -226,23 +222,37 @@ def _draw_pixel(
     flat[at] = np.uint16((key if write else cur_key) & np.int32(0xFFFF))
     if not (write or branch_free):
         return
-    wsum = a1 + s + a2
-    zero = F32(0.0)
     for c in range(n_ch):  # a pixel not written gets back what it held
         cu = np.uint64(c)
         q0 = qc[cu, 0]
         q2 = qc[cu, 2]
         qi = qc[cu, 3] if below else qc[cu, 1]
-        if modes[cu] == NEAREST:  # the SDK's two-level test
-            val = (q2 if a1 > a2 else q0) if a1 > s else (qi if s > a2 else q0)
-        else:
-            lin = (a1 * q2 + s * qi + a2 * q0) / wsum
-            val = _floor_as_int64((lin if wsum != zero else zero) + F32(0.5))
+        near = modes[cu] == NEAREST
+        val = _nearest_value(s, a1, a2, q0, q2, qi) if near else _linear_value(s, a1, a2, q0, q2, qi)
         if branch_free:
             old = custom_flat[cu, at]
             custom_flat[cu, at] = val if write else old
         else:
             custom_flat[cu, at] = val
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _nearest_value(
+    s: np.float32, a1: np.float32, a2: np.float32, q0: np.float32, q2: np.float32, qi: np.float32
+) -> np.float32:
+    """A NEAREST channel at a pixel of weights s, a1, a2 (_weights), corner values TL q0, BR q2, I qi: the SDK's test."""
+    return (q2 if a1 > a2 else q0) if a1 > s else (qi if s > a2 else q0)
+
+
+@njit(cache=True, nogil=True, inline='always')
+def _linear_value(
+    s: np.float32, a1: np.float32, a2: np.float32, q0: np.float32, q2: np.float32, qi: np.float32
+) -> np.float32:
+    """A LINEAR channel at that pixel (see _nearest_value): the weighted mean + 0.5, floored as the SDK's cast."""
+    wsum = a1 + s + a2
+    zero = F32(0.0)
+    lin = (a1 * q2 + s * qi + a2 * q0) / wsum
+    return _floor_as_int64((lin if wsum != zero else zero) + F32(0.5))
 
 
 @njit(cache=True, nogil=True, inline='always')

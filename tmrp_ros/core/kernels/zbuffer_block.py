@@ -52,14 +52,16 @@ NARROW_LANES = 8
 #: triangle's _TP rows at _TRI_A or _TRI_B: x0, x1, ya, yb (its clipped bounding box; ya > yb when it draws nothing),
 #: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (as _store_edge), the 1/Z plane
 #: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 3 the block pass in NARROW_LANES lanes, 2
-#: _cell_general), first and last row, window start at _CELL. (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi
+#: _cell_general), first and last row, window start at _CELL; then the cell's split at _PLAN: triangle a's dropped
+#: corner, used, steep, then triangle b's (_setup_lanes). (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi
 #: of b, split row planes g, e of a and b, goes to a second array, see _block_rows.)
 _CORNERS = 0
 _TP = 22
 _TRI_A = 12
 _TRI_B = _TRI_A + _TP
 _CELL = _TRI_B + _TP
-_ROWS = _CELL + 4
+_PLAN = _CELL + 4
+_ROWS = _PLAN + 6
 BLOCK_SCRATCH_ROWS = _ROWS
 
 #: The channel kernel's extra rows per triangle (at 0 and _EXT): the corner it drops, then _z_setup's iza, izb, izc,
@@ -208,6 +210,87 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _triangle_lanes(
+    bs: np.ndarray,
+    ext: np.ndarray,
+    n: int,
+    tri: int,
+    plan: int,
+    ext_row: int,
+    discontinuity_ratio: float,
+    fx_last: float,
+    fy0: float,
+    fy1: float,
+    with_ext: bool,
+) -> None:
+    """
+    One triangle of every block lane's cell into the scratch (_TRI_A or _TRI_B at tri), its plan rows at plan.
+
+    The plan rows hold the corner it drops and whether it is used; its steep flag goes to plan + 2, and with with_ext
+    its drop and channel-row values to ext rows ext_row.. (see _EXT). A pass of its own (inlined twice, tri, plan
+    and ext_row constants there): the two triangles in one loop kept about a third of its instructions spilling
+    and reloading registers.
+    """
+    for c in range(n):
+        q0x = bs[_CORNERS * BLOCK + c]
+        q0y = bs[(_CORNERS + 1) * BLOCK + c]
+        q0z = bs[(_CORNERS + 2) * BLOCK + c]
+        q1x = bs[(_CORNERS + 3) * BLOCK + c]
+        q1y = bs[(_CORNERS + 4) * BLOCK + c]
+        q1z = bs[(_CORNERS + 5) * BLOCK + c]
+        q2x = bs[(_CORNERS + 6) * BLOCK + c]
+        q2y = bs[(_CORNERS + 7) * BLOCK + c]
+        q2z = bs[(_CORNERS + 8) * BLOCK + c]
+        q3x = bs[(_CORNERS + 9) * BLOCK + c]
+        q3y = bs[(_CORNERS + 10) * BLOCK + c]
+        q3z = bs[(_CORNERS + 11) * BLOCK + c]
+        drop = np.int64(bs[plan * BLOCK + c])
+        use = bs[(plan + 1) * BLOCK + c] != 0.0
+        ta, xa = _lane_triangle(
+            drop, use,
+            q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
+        )  # fmt: skip
+        drawn = ta[0]
+        bs[(tri + 0) * BLOCK + c] = ta[2]
+        bs[(tri + 1) * BLOCK + c] = ta[3]
+        bs[(tri + 2) * BLOCK + c] = ta[4] if drawn else 1.0  # a triangle that draws nothing has no rows
+        bs[(tri + 3) * BLOCK + c] = ta[5] if drawn else 0.0
+        bs[(tri + 4) * BLOCK + c] = ta[6]
+        bs[(tri + 5) * BLOCK + c] = ta[7]
+        bs[(tri + 6) * BLOCK + c] = ta[8]
+        bs[(tri + 7) * BLOCK + c] = ta[9]
+        bs[(tri + 8) * BLOCK + c] = ta[10]
+        bs[(tri + 9) * BLOCK + c] = ta[11]
+        bs[(tri + 10) * BLOCK + c] = ta[12]
+        bs[(tri + 11) * BLOCK + c] = ta[13]
+        bs[(tri + 12) * BLOCK + c] = ta[14]
+        bs[(tri + 13) * BLOCK + c] = ta[15]
+        bs[(tri + 14) * BLOCK + c] = ta[16]
+        bs[(tri + 15) * BLOCK + c] = ta[17]
+        bs[(tri + 16) * BLOCK + c] = ta[18]
+        bs[(tri + 17) * BLOCK + c] = ta[19]
+        bs[(tri + 18) * BLOCK + c] = ta[20]
+        bs[(tri + 19) * BLOCK + c] = ta[21]
+        bs[(tri + 20) * BLOCK + c] = ta[22]
+        bs[(tri + 21) * BLOCK + c] = ta[23]
+        bs[(plan + 2) * BLOCK + c] = 1.0 if ta[1] else 0.0
+        if with_ext:  # the channel kernel's extra rows (see _EXT)
+            ext[ext_row * BLOCK + c] = float(drop)
+            ext[(ext_row + 1) * BLOCK + c] = xa[0]
+            ext[(ext_row + 2) * BLOCK + c] = xa[1]
+            ext[(ext_row + 3) * BLOCK + c] = xa[2]
+            ext[(ext_row + 4) * BLOCK + c] = xa[3]
+            ext[(ext_row + 5) * BLOCK + c] = xa[4]
+            ext[(ext_row + 6) * BLOCK + c] = xa[5]
+            ext[(ext_row + 7) * BLOCK + c] = xa[6]
+            ext[(ext_row + 8) * BLOCK + c] = xa[7]
+            ext[(ext_row + 9) * BLOCK + c] = xa[8]
+            ext[(ext_row + 10) * BLOCK + c] = xa[9]
+            ext[(ext_row + 11) * BLOCK + c] = xa[10]
+            ext[(ext_row + 12) * BLOCK + c] = xa[11]
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _setup_lanes(
     u: np.ndarray,
     v: np.ndarray,
@@ -227,11 +310,13 @@ def _setup_lanes(
     """
     The block pass's first passes (see _draw_block): the cells' corners and triangles into the scratch bs.
 
-    With with_ext also each triangle's drop and channel-row values into ext (2 * _EXT * BLOCK,) float64 (_EXT); with
-    narrow_ok a cell of at most NARROW_LANES columns is kind 3, its window clamped at width - NARROW_LANES.
-    Returns the most rows a cell of the block the pass takes spans. Inlined into _block_setup and _block_setup_ext,
-    so that with_ext is a constant there (as a runtime test in the lane loop it cost the depth-only pass its
-    vectorization: 0.65x -> 0.89x the per-cell kernel's time).
+    Passes over the lanes: the corners; each cell's split (the corners its triangles drop, whether they are used, at
+    _PLAN); triangle a; triangle b (_triangle_lanes); the cell's kind, rows and window (_CELL). With with_ext also
+    each triangle's drop and channel-row values into ext (2 * _EXT * BLOCK,) float64 (_EXT); with narrow_ok a cell
+    of at most NARROW_LANES columns is kind 3, its window clamped at width - NARROW_LANES. Returns the most rows a
+    cell of the block the pass takes spans. Inlined into _block_setup and _block_setup_ext, so that with_ext is a
+    constant there (as a runtime test in the lane loop it cost the depth-only pass its vectorization: 0.65x -> 0.89x
+    the per-cell kernel's time).
     """
     for k in range(4):  # the corners, into the scratch
         uj = np.uint64(j + (k >> 1))
@@ -247,24 +332,15 @@ def _setup_lanes(
     fx_last = float(width - 1)
     fx_window = float(width - CELL_LANES)
     fx_narrow = float(width - NARROW_LANES)
-    n_rows = 0
-    for c in range(n):
-        q0x = bs[_CORNERS * BLOCK + c]
+    for c in range(n):  # the split: which corners the triangles drop, and whether they are used
         q0y = bs[(_CORNERS + 1) * BLOCK + c]
-        q0z = bs[(_CORNERS + 2) * BLOCK + c]
-        q1x = bs[(_CORNERS + 3) * BLOCK + c]
         q1y = bs[(_CORNERS + 4) * BLOCK + c]
-        q1z = bs[(_CORNERS + 5) * BLOCK + c]
-        q2x = bs[(_CORNERS + 6) * BLOCK + c]
         q2y = bs[(_CORNERS + 7) * BLOCK + c]
-        q2z = bs[(_CORNERS + 8) * BLOCK + c]
-        q3x = bs[(_CORNERS + 9) * BLOCK + c]
         q3y = bs[(_CORNERS + 10) * BLOCK + c]
-        q3z = bs[(_CORNERS + 11) * BLOCK + c]
-        k0 = not math.isnan(q0x)
-        k1 = not math.isnan(q1x)
-        k2 = not math.isnan(q2x)
-        k3 = not math.isnan(q3x)
+        k0 = not math.isnan(bs[_CORNERS * BLOCK + c])
+        k1 = not math.isnan(bs[(_CORNERS + 3) * BLOCK + c])
+        k2 = not math.isnan(bs[(_CORNERS + 6) * BLOCK + c])
+        k3 = not math.isnan(bs[(_CORNERS + 9) * BLOCK + c])
         n_valid = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
         missing = 0 if not k0 else (1 if not k1 else (2 if not k2 else 3))
         vmin = _fmin(
@@ -274,95 +350,33 @@ def _setup_lanes(
             _fmax(q0y if k0 else -np.inf, q1y if k1 else -np.inf), _fmax(q2y if k2 else -np.inf, q3y if k3 else -np.inf)
         )
         live = (n_valid >= 3) & (vmax >= fy0) & (vmin <= fy1)
-        diag = abs(q0z - q3z) <= abs(q1z - q2z)
-        drop_a = missing if n_valid == 3 else (2 if diag else 3)
-        drop_b = 1 if diag else 0
-        ta, xa = _lane_triangle(
-            drop_a, live,
-            q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
-        )  # fmt: skip
-        tb, xb = _lane_triangle(
-            drop_b, live & (n_valid == 4),
-            q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
-        )  # fmt: skip
-        wa, wb = ta[0], tb[0]
-        bs[(_TRI_A + 0) * BLOCK + c] = ta[2]
-        bs[(_TRI_A + 1) * BLOCK + c] = ta[3]
-        bs[(_TRI_A + 4) * BLOCK + c] = ta[6]
-        bs[(_TRI_A + 5) * BLOCK + c] = ta[7]
-        bs[(_TRI_A + 6) * BLOCK + c] = ta[8]
-        bs[(_TRI_A + 7) * BLOCK + c] = ta[9]
-        bs[(_TRI_A + 8) * BLOCK + c] = ta[10]
-        bs[(_TRI_A + 9) * BLOCK + c] = ta[11]
-        bs[(_TRI_A + 10) * BLOCK + c] = ta[12]
-        bs[(_TRI_A + 11) * BLOCK + c] = ta[13]
-        bs[(_TRI_A + 12) * BLOCK + c] = ta[14]
-        bs[(_TRI_A + 13) * BLOCK + c] = ta[15]
-        bs[(_TRI_A + 14) * BLOCK + c] = ta[16]
-        bs[(_TRI_A + 15) * BLOCK + c] = ta[17]
-        bs[(_TRI_A + 16) * BLOCK + c] = ta[18]
-        bs[(_TRI_A + 17) * BLOCK + c] = ta[19]
-        bs[(_TRI_A + 18) * BLOCK + c] = ta[20]
-        bs[(_TRI_A + 19) * BLOCK + c] = ta[21]
-        bs[(_TRI_A + 20) * BLOCK + c] = ta[22]
-        bs[(_TRI_A + 21) * BLOCK + c] = ta[23]
-        bs[(_TRI_B + 0) * BLOCK + c] = tb[2]
-        bs[(_TRI_B + 1) * BLOCK + c] = tb[3]
-        bs[(_TRI_B + 4) * BLOCK + c] = tb[6]
-        bs[(_TRI_B + 5) * BLOCK + c] = tb[7]
-        bs[(_TRI_B + 6) * BLOCK + c] = tb[8]
-        bs[(_TRI_B + 7) * BLOCK + c] = tb[9]
-        bs[(_TRI_B + 8) * BLOCK + c] = tb[10]
-        bs[(_TRI_B + 9) * BLOCK + c] = tb[11]
-        bs[(_TRI_B + 10) * BLOCK + c] = tb[12]
-        bs[(_TRI_B + 11) * BLOCK + c] = tb[13]
-        bs[(_TRI_B + 12) * BLOCK + c] = tb[14]
-        bs[(_TRI_B + 13) * BLOCK + c] = tb[15]
-        bs[(_TRI_B + 14) * BLOCK + c] = tb[16]
-        bs[(_TRI_B + 15) * BLOCK + c] = tb[17]
-        bs[(_TRI_B + 16) * BLOCK + c] = tb[18]
-        bs[(_TRI_B + 17) * BLOCK + c] = tb[19]
-        bs[(_TRI_B + 18) * BLOCK + c] = tb[20]
-        bs[(_TRI_B + 19) * BLOCK + c] = tb[21]
-        bs[(_TRI_B + 20) * BLOCK + c] = tb[22]
-        bs[(_TRI_B + 21) * BLOCK + c] = tb[23]
-        bs[(_TRI_A + 2) * BLOCK + c] = ta[4] if wa else 1.0  # a triangle that draws nothing has no rows
-        bs[(_TRI_A + 3) * BLOCK + c] = ta[5] if wa else 0.0
-        bs[(_TRI_B + 2) * BLOCK + c] = tb[4] if wb else 1.0
-        bs[(_TRI_B + 3) * BLOCK + c] = tb[5] if wb else 0.0
-        if with_ext:  # the channel kernel's extra rows (see _EXT)
-            ext[c] = float(drop_a)
-            ext[_EXT * BLOCK + c] = float(drop_b)
-            ext[(1) * BLOCK + c] = xa[0]
-            ext[(2) * BLOCK + c] = xa[1]
-            ext[(3) * BLOCK + c] = xa[2]
-            ext[(4) * BLOCK + c] = xa[3]
-            ext[(5) * BLOCK + c] = xa[4]
-            ext[(6) * BLOCK + c] = xa[5]
-            ext[(7) * BLOCK + c] = xa[6]
-            ext[(8) * BLOCK + c] = xa[7]
-            ext[(9) * BLOCK + c] = xa[8]
-            ext[(10) * BLOCK + c] = xa[9]
-            ext[(11) * BLOCK + c] = xa[10]
-            ext[(12) * BLOCK + c] = xa[11]
-            ext[(14) * BLOCK + c] = xb[0]
-            ext[(15) * BLOCK + c] = xb[1]
-            ext[(16) * BLOCK + c] = xb[2]
-            ext[(17) * BLOCK + c] = xb[3]
-            ext[(18) * BLOCK + c] = xb[4]
-            ext[(19) * BLOCK + c] = xb[5]
-            ext[(20) * BLOCK + c] = xb[6]
-            ext[(21) * BLOCK + c] = xb[7]
-            ext[(22) * BLOCK + c] = xb[8]
-            ext[(23) * BLOCK + c] = xb[9]
-            ext[(24) * BLOCK + c] = xb[10]
-            ext[(25) * BLOCK + c] = xb[11]
-        cx0 = _fmin(ta[2] if wa else np.inf, tb[2] if wb else np.inf)
-        cx1 = _fmax(ta[3] if wa else -np.inf, tb[3] if wb else -np.inf)
-        cya = _fmin(ta[4] if wa else np.inf, tb[4] if wb else np.inf)
-        cyb = _fmax(ta[5] if wa else -np.inf, tb[5] if wb else -np.inf)
+        diag = abs(bs[(_CORNERS + 2) * BLOCK + c] - bs[(_CORNERS + 11) * BLOCK + c]) <= abs(
+            bs[(_CORNERS + 5) * BLOCK + c] - bs[(_CORNERS + 8) * BLOCK + c]
+        )
+        bs[_PLAN * BLOCK + c] = float(missing if n_valid == 3 else (2 if diag else 3))
+        bs[(_PLAN + 1) * BLOCK + c] = 1.0 if live else 0.0
+        bs[(_PLAN + 3) * BLOCK + c] = 1.0 if diag else 0.0
+        bs[(_PLAN + 4) * BLOCK + c] = 1.0 if live & (n_valid == 4) else 0.0
+    _triangle_lanes(bs, ext, n, _TRI_A, _PLAN, 0, discontinuity_ratio, fx_last, fy0, fy1, with_ext)
+    _triangle_lanes(bs, ext, n, _TRI_B, _PLAN + 3, _EXT, discontinuity_ratio, fx_last, fy0, fy1, with_ext)
+    n_rows = 0
+    for c in range(n):  # the cell: the union of its drawn triangles, its kind and window
+        ax0 = bs[_TRI_A * BLOCK + c]
+        ax1 = bs[(_TRI_A + 1) * BLOCK + c]
+        aya = bs[(_TRI_A + 2) * BLOCK + c]
+        ayb = bs[(_TRI_A + 3) * BLOCK + c]
+        bx0 = bs[_TRI_B * BLOCK + c]
+        bx1 = bs[(_TRI_B + 1) * BLOCK + c]
+        bya = bs[(_TRI_B + 2) * BLOCK + c]
+        byb = bs[(_TRI_B + 3) * BLOCK + c]
+        wa = aya <= ayb  # drawn: a triangle that draws nothing was given ya > yb
+        wb = bya <= byb
+        cx0 = _fmin(ax0 if wa else np.inf, bx0 if wb else np.inf)
+        cx1 = _fmax(ax1 if wa else -np.inf, bx1 if wb else -np.inf)
+        cya = _fmin(aya if wa else np.inf, bya if wb else np.inf)
+        cyb = _fmax(ayb if wa else -np.inf, byb if wb else -np.inf)
         any_drawn = wa | wb
-        any_steep = ta[1] | tb[1]
+        any_steep = (bs[(_PLAN + 2) * BLOCK + c] != 0.0) | (bs[(_PLAN + 5) * BLOCK + c] != 0.0)
         fits = any_drawn & (not any_steep) & (cx1 - cx0 < CELL_LANES) & (cyb - cya < FAST_ROWS)
         narrow = narrow_ok & (cx1 - cx0 < NARROW_LANES)  # see NARROW_LANES
         bs[_CELL * BLOCK + c] = (3.0 if narrow else 1.0) if fits else (2.0 if (any_drawn | any_steep) else 0.0)

@@ -6,7 +6,8 @@ numba kernels, a module per method.
 :mod:`.vertices` (the vertex pass all methods but k4a share), :mod:`.zbuffer` (with :mod:`.zbuffer_block`,
 :mod:`.zbuffer_cell`, :mod:`.zbuffer_channels` and :mod:`.channel_stores`), :mod:`.splat`, :mod:`.tmrp_setup`,
 :mod:`.tmrp_block`, :mod:`.tmrp_tiles` and :mod:`.tmrp` (TMRP), :mod:`.k4a` (the Azure Kinect SDK's algorithm), :mod:`._edges`, what the rasterizers
-share (mesh, edge functions, row bounds, bands, finishing), and :mod:`._select`, the selects that keep their stores plain.
+share (mesh, edge functions, row bounds, bands, finishing), :mod:`._select`, the selects that keep their stores plain,
+and :mod:`._claim`, how the band kernels' threads share out the bands (each takes the next one in turn).
 
 Kernels take contiguous arrays and scalars, allocate nothing of image size, and raise nothing; the backends in
 :mod:`tmrp_ros.core.registration` and :mod:`tmrp_ros.core.tmrp` validate and allocate. Conventions (see

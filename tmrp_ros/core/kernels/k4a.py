@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from tmrp_ros.core.kernels._claim import claim
 from tmrp_ros.core.kernels.k4a_channels import _k4a_quads_ch
 from tmrp_ros.core.kernels.k4a_quads import (
     LINEAR,
@@ -157,58 +158,60 @@ def k4a_raster(
     custom_flat = custom_out.reshape(n_ch, height * width)
     n_blocks = extents.shape[2] - 1
     n_bands = (height + band_rows - 1) // band_rows
-    per = n_bands // n_threads
-    for bb in prange(n_bands):
-        b = np.int64(bb)
-        band = (b % per) * n_threads + b // per if per * n_threads == n_bands else b
-        y0 = np.int64(band * band_rows)
-        y1 = np.int64(min(height, y0 + band_rows))  # exclusive
-        for y in range(y0, y1):
-            out[y, :] = 0
-            for c in range(n_ch):
-                custom_out[c, y, :] = invalid_custom[c]
+    counter = np.zeros(1, np.int64)
+    for _ in prange(n_threads):  # each thread draws the bands it claims (see _claim)
         qc = np.empty((max(n_ch, 1), 4), np.float32)
         slots = np.empty(SLOT_FIELDS * QUAD_BLOCK, np.int32)
         wts = np.empty(16 * QUAD_BLOCK, np.float32)
         slot_vals = np.empty(4 * max(n_ch, 1) * QUAD_BLOCK, np.float32)
-        for j in range(1, hs):
-            # the midpoint substitutes stay inside the hull of the original vertices, so a block whose valid
-            # vertices miss the band draws nothing in it (quads keep the SDK's order: the culling changes no bit)
-            lo, hi = _block_rows(extents, j, n_blocks)
-            if hi < y0 - 1 or lo > y1:
-                continue
-            for blk in range(n_blocks):
-                lo, hi = _block_rows(extents, j, blk)
+        while True:
+            band = claim(counter)
+            if band >= n_bands:
+                break
+            y0 = np.int64(band * band_rows)
+            y1 = np.int64(min(height, y0 + band_rows))  # exclusive
+            for y in range(y0, y1):
+                out[y, :] = 0
+                for c in range(n_ch):
+                    custom_out[c, y, :] = invalid_custom[c]
+            for j in range(1, hs):
+                # the midpoint substitutes stay inside the hull of the original vertices, so a block whose valid
+                # vertices miss the band draws nothing in it (quads keep the SDK's order: the culling changes no bit)
+                lo, hi = _block_rows(extents, j, n_blocks)
                 if hi < y0 - 1 or lo > y1:
                     continue
-                each = extents[0, j, blk] - extents[0, j - 1, blk] > EACH_ROWS  # about the quads' height
-                i0 = 1 + blk * QUAD_BLOCK
-                i1 = min(ws, 1 + (blk + 1) * QUAD_BLOCK)
-                if n_ch == 0:
-                    _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, slots, out, flat, each)
-                else:
-                    _k4a_quads_ch(
-                        u,
-                        v,
-                        z,
-                        valid,
-                        custom,
-                        modes,
-                        j,
-                        i0,
-                        i1,
-                        y0,
-                        y1,
-                        width,
-                        n_ch,
-                        qc,
-                        slots,
-                        wts,
-                        slot_vals,
-                        flat,
-                        custom_flat,
-                        each,
-                    )
+                for blk in range(n_blocks):
+                    lo, hi = _block_rows(extents, j, blk)
+                    if hi < y0 - 1 or lo > y1:
+                        continue
+                    each = extents[0, j, blk] - extents[0, j - 1, blk] > EACH_ROWS  # about the quads' height
+                    i0 = 1 + blk * QUAD_BLOCK
+                    i1 = min(ws, 1 + (blk + 1) * QUAD_BLOCK)
+                    if n_ch == 0:
+                        _k4a_quads_z(u, v, z, valid, j, i0, i1, y0, y1, width, slots, out, flat, each)
+                    else:
+                        _k4a_quads_ch(
+                            u,
+                            v,
+                            z,
+                            valid,
+                            custom,
+                            modes,
+                            j,
+                            i0,
+                            i1,
+                            y0,
+                            y1,
+                            width,
+                            n_ch,
+                            qc,
+                            slots,
+                            wts,
+                            slot_vals,
+                            flat,
+                            custom_flat,
+                            each,
+                        )
 
 
 def n_quad_blocks(ws: int) -> int:

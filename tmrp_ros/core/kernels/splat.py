@@ -15,7 +15,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
+from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 
 
 # ---------------------------------------------------------------------------------------------------------- splat
@@ -44,28 +45,32 @@ def raster_splat(
     lo, hi = _block_ranges(v, 1)
     n_bands = (height + band_rows - 1) // band_rows
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
-    for b in prange(n_bands):
-        band = _band_of(np.int64(b), n_bands, n_threads)
-        y0 = np.int64(band * band_rows)
-        y1 = np.int64(min(height, y0 + band_rows) - 1)
+    counter = np.zeros(1, np.int64)
+    for _ in prange(n_threads):  # each thread draws the bands it claims (see _claim)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
-        for j in range(hs):
-            for blk in range(lo.shape[1]):
-                if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:
-                    continue
-                for i in range(blk * BLOCK, min(ws, (blk + 1) * BLOCK)):
-                    uu = u[j, i]
-                    if math.isnan(uu):
+        while True:
+            band = claim(counter)
+            if band >= n_bands:
+                break
+            y0 = np.int64(band * band_rows)
+            y1 = np.int64(min(height, y0 + band_rows) - 1)
+            for j in range(hs):
+                for blk in range(lo.shape[1]):
+                    if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:
                         continue
-                    fx = math.floor(uu + 0.5)
-                    fy = math.floor(v[j, i] + 0.5)
-                    if fx < 0.0 or fx > width - 1.0 or fy < y0 or fy > y1:
-                        continue
-                    x = int(fx)
-                    y = int(fy)
-                    iz = np.float32(1.0 / z[j, i])
-                    if iz > izbuf[y - y0, x]:
-                        izbuf[y - y0, x] = iz
-                        for c in range(n_ch):
-                            chan_out[c, y, x] = vals[c, j, i]
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)
+                    for i in range(blk * BLOCK, min(ws, (blk + 1) * BLOCK)):
+                        uu = u[j, i]
+                        if math.isnan(uu):
+                            continue
+                        fx = math.floor(uu + 0.5)
+                        fy = math.floor(v[j, i] + 0.5)
+                        if fx < 0.0 or fx > width - 1.0 or fy < y0 or fy > y1:
+                            continue
+                        x = int(fx)
+                        y = int(fy)
+                        iz = np.float32(1.0 / z[j, i])
+                        if iz > izbuf[y - y0, x]:
+                            izbuf[y - y0, x] = iz
+                            for c in range(n_ch):
+                                chan_out[c, y, x] = vals[c, j, i]
+            _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)

@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
+from tmrp_ros.core.kernels._claim import claim
 from tmrp_ros.core.kernels._edges import BLOCK, FILTER_MAX, FILTER_MIN, _block_ranges
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque, select
@@ -591,42 +592,35 @@ def raster_tmrp(
     n_bands = (height + TMRP_ROWS - 1) // TMRP_ROWS
     n_tiles = (width + TMRP_TILE_COLS - 1) // TMRP_TILE_COLS
     n_items = n_bands * n_tiles
-    stride = _spread_stride(n_items)
-    for k in prange(n_items):
+    counter = np.zeros(1, np.int64)
+    for _ in prange(s_state.shape[0]):  # each thread takes the tiles it claims (see _claim)
         tid = numba.get_thread_id()  # type: ignore[attr-defined]
-        # a static schedule gives each thread a contiguous run of k: spread it over the whole image
-        item = (k * stride) % n_items
-        band = item // n_tiles
-        y0 = np.int64(band * TMRP_ROWS)
-        y1 = np.int64(min(height, y0 + TMRP_ROWS) - 1)
-        xt0 = np.int64((item % n_tiles) * TMRP_TILE_COLS)
-        xt1 = np.int64(min(width, xt0 + TMRP_TILE_COLS) - 1)
-        rows = y1 - y0 + 1
-        cols = xt1 - xt0 + 1
         st = s_state[tid]
         groups = s_groups[tid]
         marks = s_marks[tid]
-        _lane_reset(st, rows, cols, n_ch, track_best)
-        # the step as a plain int64, not a literal: one compiled lane pass instead of three (tmrp compiled in 65 s,
-        # now 41 s), the same speed (measured in one process: within 3 % either way at #1 and #2)
-        _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups, marks)
-        if _mark(st, rows, cols, n_ch, sgn != 0.0, groups, marks):
-            if sgn != 0.0:
+        while True:
+            item = claim(counter)
+            if item >= n_items:
+                break
+            band = item // n_tiles
+            y0 = np.int64(band * TMRP_ROWS)
+            y1 = np.int64(min(height, y0 + TMRP_ROWS) - 1)
+            xt0 = np.int64((item % n_tiles) * TMRP_TILE_COLS)
+            xt1 = np.int64(min(width, xt0 + TMRP_TILE_COLS) - 1)
+            rows = y1 - y0 + 1
+            cols = xt1 - xt0 + 1
+            _lane_reset(st, rows, cols, n_ch, track_best)
+            # the step as a plain int64, not a literal: one compiled lane pass instead of three (tmrp compiled in 65 s,
+            # now 41 s), the same speed (measured in one process: within 3 % either way at #1 and #2)
+            _tmrp_lane_pass(
+                u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_SUM_ALL), sgn, track_best, st, groups, marks
+            )
+            if _mark(st, rows, cols, n_ch, sgn != 0.0, groups, marks):
+                if sgn != 0.0:
+                    _tmrp_lane_pass(
+                        u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups, marks
+                    )
                 _tmrp_lane_pass(
-                    u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_REFERENCE), sgn, track_best, st, groups, marks
+                    u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups, marks
                 )
-            _tmrp_lane_pass(u, v, vals, ranges, y0, y1, xt0, xt1, np.int64(_KEEP), sgn, track_best, st, groups, marks)
-        _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)
-
-
-@njit(cache=True, nogil=True)
-def _spread_stride(n: int) -> int:
-    """A stride coprime to n near n / golden ratio: k -> k * stride % n permutes 0..n-1 and spreads any run of k."""
-    stride = max(1, int(n * 0.618))
-    while True:
-        a, b = stride, n
-        while b:
-            a, b = b, a % b
-        if a == 1:
-            return stride
-        stride += 1
+            _finish_lanes(st, rows, cols, y0, xt0, track_best, out, best_vertex, plane0, conv)

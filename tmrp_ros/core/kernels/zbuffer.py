@@ -20,7 +20,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
+from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels.footprints import _band_footprints
 from tmrp_ros.core.kernels.zbuffer_block import BLOCK_SCRATCH_ROWS, FAST_ROWS, _draw_block
 from tmrp_ros.core.kernels.zbuffer_cell import _SLOT, CELL_LANES, CELL_ROWS, _cell_general, divide_linear
@@ -57,7 +58,8 @@ def raster_zbuffer(
     float32 (NaN = empty) and the depth into out_mm (H, W) uint16 mm or out_m (H, W) float32 m, whichever is not
     (0, 0): two arrays, not one of either dtype, so that the kernel is compiled once (the second dtype cost 23 s).
     band_izbuf (threads, >= band_rows, W) float32 is per-thread scratch for one band's 1/Z (0 = empty): it stays in
-    the core's cache instead of making a trip through memory.
+    the core's cache instead of making a trip through memory. n_threads threads draw the bands, each the next one in
+    turn (_claim): the output does not depend on which thread draws a band.
     """
     hs, ws = u.shape
     height, width = chan_out.shape[1], chan_out.shape[2]
@@ -65,10 +67,8 @@ def raster_zbuffer(
     lo, hi = _block_ranges(v, 2)
     n_bands = (height + band_rows - 1) // band_rows
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
-    for b in prange(n_bands):
-        band = _band_of(np.int64(b), n_bands, n_threads)
-        y0 = np.int64(band * band_rows)
-        y1 = np.int64(min(height, y0 + band_rows) - 1)
+    counter = np.zeros(1, np.int64)
+    for _ in prange(n_threads):  # each thread draws the bands it claims (see _claim)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
         coef = np.empty((n_ch, 6))
         t = np.empty((2, _SLOT))
@@ -76,25 +76,33 @@ def raster_zbuffer(
         rb = np.empty(8 * CELL_ROWS, np.float32)
         bs = np.empty(BLOCK_SCRATCH_ROWS * BLOCK)
         rows = np.empty(8 * FAST_ROWS * BLOCK, np.float32)
-        for j in range(hs - 1):
-            for blk in range(lo.shape[1]):
-                if hi[j, blk] < y0 or lo[j, blk] > y1:
-                    continue
-                i0 = blk * BLOCK
-                i1 = min(ws - 1, (blk + 1) * BLOCK)
-                if n_ch == 0 and width >= CELL_LANES:
-                    _draw_block(
-                        u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, rows, vals, nearest, coef, t, ti,
-                        rb, izbuf, chan_out,
-                    )  # fmt: skip
-                    continue
-                for i in range(i0, i1):
-                    _cell_general(
-                        u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out, 0
-                    )
-        divide_linear(izbuf, y0, y1, nearest, chan_out, 0)
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)
         no_mark = np.empty((0, 0), np.float32)
-        _band_footprints(
-            samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, 0, no_mark, out_mm, out_m
-        )
+        while True:
+            band = claim(counter)
+            if band >= n_bands:
+                break
+            y0 = np.int64(band * band_rows)
+            y1 = np.int64(min(height, y0 + band_rows) - 1)
+            for j in range(hs - 1):
+                for blk in range(lo.shape[1]):
+                    if hi[j, blk] < y0 or lo[j, blk] > y1:
+                        continue
+                    i0 = blk * BLOCK
+                    i1 = min(ws - 1, (blk + 1) * BLOCK)
+                    if n_ch == 0 and width >= CELL_LANES:
+                        _draw_block(
+                            u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, rows, vals, nearest, coef, t,
+                            ti, rb, izbuf, chan_out,
+                        )  # fmt: skip
+                        continue
+                    for i in range(i0, i1):
+                        _cell_general(
+                            u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf,
+                            chan_out, 0,
+                        )  # fmt: skip
+            divide_linear(izbuf, y0, y1, nearest, chan_out, 0)
+            _finish_rows(izbuf, y0, y1, out_mm, out_m, chan_out, True)
+            _band_footprints(
+                samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, chan_out, 0, no_mark, out_mm,
+                out_m,
+            )  # fmt: skip

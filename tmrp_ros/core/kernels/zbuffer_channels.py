@@ -21,7 +21,8 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._edges import BLOCK, _band_of, _block_ranges, _finish_rows
+from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.channel_stores import _divide_store
@@ -591,10 +592,8 @@ def raster_zbuffer_channels(
     for c in range(n_ch):
         mixed |= nearest[c]
     band_izbuf[:] = 0.0  # then _finish_rows clears each band's rows after use
-    for b in prange(n_bands):
-        band = _band_of(np.int64(b), n_bands, n_threads)
-        y0 = np.int64(band * band_rows)
-        y1 = np.int64(min(height, y0 + band_rows) - 1)
+    counter = np.zeros(1, np.int64)
+    for _ in prange(n_threads):  # each thread draws the bands it claims (see _claim)
         thread = numba.get_thread_id()  # type: ignore[attr-defined]
         izbuf = band_izbuf[thread]
         # the band's c/Z rows of every channel (no clearing: a pixel's winner writes it, _divide_store reads only
@@ -610,25 +609,32 @@ def raster_zbuffer_channels(
         qrows = np.empty(n_ch * _QROWS * BLOCK, np.float32)
         wrows = np.empty(6 * FAST_ROWS * BLOCK)
         qc = np.empty((n_ch, 2, 3))
-        for j in range(hs - 1):
-            for blk in range(lo.shape[1]):
-                if hi[j, blk] < y0 or lo[j, blk] > y1:
-                    continue
-                i0 = blk * BLOCK
-                i1 = min(ws - 1, (blk + 1) * BLOCK)
-                if width >= CELL_LANES:
-                    _draw_block_channels(
-                        u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals,
-                        nearest, coef, t, ti, rb, qc, izbuf, cbuf, mixed,
-                    )  # fmt: skip
-                    continue
-                for i in range(i0, i1):
-                    _cell_linear(
-                        u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf
-                    )
-        # the depth rows, then the footprints (their channel values are c: they set izbuf to 1), then the division
-        _finish_rows(izbuf, y0, y1, out_mm, out_m, cbuf[:0], False)
-        _band_footprints(
-            samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, cbuf, y0, izbuf, out_mm, out_m
-        )
-        _divide_store(izbuf, y0, y1, nearest, cbuf, out_slot, out_f32, out_u16, out_u8)
+        while True:
+            band = claim(counter)
+            if band >= n_bands:
+                break
+            y0 = np.int64(band * band_rows)
+            y1 = np.int64(min(height, y0 + band_rows) - 1)
+            for j in range(hs - 1):
+                for blk in range(lo.shape[1]):
+                    if hi[j, blk] < y0 or lo[j, blk] > y1:
+                        continue
+                    i0 = blk * BLOCK
+                    i1 = min(ws - 1, (blk + 1) * BLOCK)
+                    if width >= CELL_LANES:
+                        _draw_block_channels(
+                            u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals,
+                            nearest, coef, t, ti, rb, qc, izbuf, cbuf, mixed,
+                        )  # fmt: skip
+                        continue
+                    for i in range(i0, i1):
+                        _cell_linear(
+                            u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf,
+                            cbuf,
+                        )  # fmt: skip
+            # the depth rows, then the footprints (their channel values are c: they set izbuf to 1), then the division
+            _finish_rows(izbuf, y0, y1, out_mm, out_m, cbuf[:0], False)
+            _band_footprints(
+                samples, quads, chunk_lo, chunk_hi, vals, discontinuity_ratio, y0, y1, cbuf, y0, izbuf, out_mm, out_m
+            )
+            _divide_store(izbuf, y0, y1, nearest, cbuf, out_slot, out_f32, out_u16, out_u8)

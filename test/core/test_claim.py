@@ -1,0 +1,47 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""The band kernels' work counter (tmrp_ros.core.kernels._claim): every item claimed once, by whichever thread."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from numba import njit, prange
+from numba.core.errors import TypingError
+
+from tmrp_ros.core.kernels._claim import claim
+
+
+@njit(cache=False, parallel=True)
+def _claim_all(n_items: int, n_loops: int, counter: np.ndarray, times: np.ndarray, by: np.ndarray) -> None:
+    """Each of n_loops loop iterations claims items until none is left; times[k] counts item k's claims."""
+    for _ in prange(n_loops):
+        while True:
+            item = claim(counter)
+            if item >= n_items:
+                break
+            times[item] += 1
+            by[numba.get_thread_id()] += 1  # type: ignore[attr-defined]
+
+
+@pytest.mark.parametrize('n_loops', [1, 2, 5])
+@pytest.mark.parametrize('n_items', [0, 1, 17, 20000])
+def test_every_item_is_claimed_exactly_once(n_items: int, n_loops: int) -> None:
+    counter = np.zeros(1, np.int64)
+    times = np.zeros(max(n_items, 1), np.int64)
+    by = np.zeros(numba.get_num_threads(), np.int64)
+    _claim_all(n_items, n_loops, counter, times, by)
+    assert (times[:n_items] == 1).all()
+    assert int(by.sum()) == n_items
+    # each loop iteration's last claim finds the items gone: the counter ends n_loops past them
+    assert counter[0] == n_items + n_loops
+
+
+def test_a_counter_of_another_dtype_is_refused() -> None:
+    @njit(cache=False)
+    def claim_int32(counter: np.ndarray) -> int:
+        return claim(counter)
+
+    with pytest.raises(TypingError):
+        claim_int32(np.zeros(1, np.int32))

@@ -61,6 +61,9 @@
     use_tf: false
     # Seconds between /diagnostics messages.
     diagnostics_period: 1.0
+    # For each frame, pin the registering thread and numba's worker threads to a CPU each (Linux, numba's OpenMP
+    # layer; free again between frames): on a virtual machine a frame after an idle gap otherwise runs both on one vCPU.
+    pin_threads: true
     # How image inputs arrive (image_transport): raw, or compressed (depth subscribes <topic>/compressedDepth,
     # channels and the RGB image <topic>/compressed). (raw | compressed)
     image_transport: 'raw'

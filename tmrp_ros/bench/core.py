@@ -27,6 +27,7 @@ or ``tbb`` (when installed).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import resource
@@ -80,7 +81,12 @@ def _rss_mib() -> float:
 
 
 def frame_times(
-    reg: Any, depth_frames: list[Any], frames: int, cpu: list[float] | None = None, period_s: float = 0.0
+    reg: Any,
+    depth_frames: list[Any],
+    frames: int,
+    cpu: list[float] | None = None,
+    period_s: float = 0.0,
+    pinning: Any = None,
 ) -> list[float]:
     """
     Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed).
@@ -89,7 +95,8 @@ def frame_times(
     to it. CPU time is what the frame cost the machine: on a noisy host it moves less than wall time, and against
     wall time it shows how well the threads were used and how long idle threads spun. With ``period_s`` > 0 the calls
     start period_s apart, as a camera's frames arrive (the process idles between them; a call that overruns its
-    period starts the next at once); 0 runs them back to back.
+    period starts the next at once); 0 runs them back to back. With ``pinning`` (a process.pinning.FramePinning) each
+    call runs pinned, as the node's frames do.
     """
     reg.register(depth_frames[0])
     times = []
@@ -99,7 +106,8 @@ def frame_times(
             time.sleep(max(0.0, start + k * period_s - time.perf_counter()))
         c0 = time.process_time()
         t0 = time.perf_counter()
-        reg.register(depth_frames[k % len(depth_frames)])
+        with pinning.frame() if pinning is not None else contextlib.nullcontext():
+            reg.register(depth_frames[k % len(depth_frames)])
         times.append(time.perf_counter() - t0)
         if cpu is not None:
             cpu.append(time.process_time() - c0)
@@ -156,13 +164,13 @@ class BusyCore:
 
 
 def _load_times(
-    reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5, period_s: float = 0.0
+    reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5, period_s: float = 0.0, pinning: Any = None
 ) -> dict[str, Any]:
     """
     Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy.
 
     The three phases alternate in rounds (frames / rounds frames each), so that a busy stretch of the host itself
-    falls on all three alike; period_s as frame_times.
+    falls on all three alike; period_s and pinning as frame_times.
     """
     import numba
 
@@ -174,11 +182,11 @@ def _load_times(
     with BusyCore() as load:
         for _ in range(rounds):
             numba.set_num_threads(1)
-            one += frame_times(reg, depth_frames, per, period_s=period_s)
+            one += frame_times(reg, depth_frames, per, period_s=period_s, pinning=pinning)
             numba.set_num_threads(threads)
-            every += frame_times(reg, depth_frames, per, period_s=period_s)
+            every += frame_times(reg, depth_frames, per, period_s=period_s, pinning=pinning)
             load.busy(True)
-            loaded += frame_times(reg, depth_frames, per, period_s=period_s)
+            loaded += frame_times(reg, depth_frames, per, period_s=period_s, pinning=pinning)
             load.busy(False)
     return {
         'quiet1_ms': 1000 * statistics.median(one),
@@ -188,12 +196,15 @@ def _load_times(
     }
 
 
-def _child(experiment: str, method: str, frames: int, load: bool, rate_hz: float | None = None) -> dict[str, Any]:
+def _child(
+    experiment: str, method: str, frames: int, load: bool, rate_hz: float | None = None, pin: bool = False
+) -> dict[str, Any]:
     """
     Time one method (and cv2.registerDepth, or the load figures) in this process; returns the figures.
 
     rate_hz: the method's frames start at that rate (see frame_times), in the load phases too; None: back to back.
-    cv2 and rs.align are always timed back to back.
+    pin: the method's frames run pinned as the node's (process.pinning). cv2 and rs.align are always timed back to
+    back, unpinned.
     """
     import cv2
     import numpy as np
@@ -207,10 +218,17 @@ def _child(experiment: str, method: str, frames: int, load: bool, rate_hz: float
     rss_before = _rss_mib()
     reg = cal.registration(method) if cal is not None else Registration(source, target, t, method)  # type: ignore[arg-type]
     period_s = 1.0 / rate_hz if rate_hz else 0.0
+    pinning = None
+    if pin:
+        from tmrp_ros.process.pinning import FramePinning
+
+        pinning = FramePinning()
+        pinning.prepare()  # with every thread (the --load phases run one thread too)
     if load:
-        return {'experiment': experiment, 'method': method, **_load_times(reg, depth_frames, frames, period_s=period_s)}
+        figures = _load_times(reg, depth_frames, frames, period_s=period_s, pinning=pinning)
+        return {'experiment': experiment, 'method': method, **figures}
     cpu_times: list[float] = []
-    times = frame_times(reg, depth_frames, frames, cpu_times, period_s)
+    times = frame_times(reg, depth_frames, frames, cpu_times, period_s, pinning)
     rss_peak = _rss_mib()
     rt = t.matrix.astype(np.float32)
     cv_times = []
@@ -328,12 +346,15 @@ def main(argv: list[str] | None = None) -> int:
         metavar='HZ',
         help="start the method's frames at this rate, as a camera's arrive (default: back to back; see above)",
     )
+    parser.add_argument(
+        '--pin-threads', action='store_true', help="pin each of the method's frames as the node does (pin_threads)"
+    )
     parser.add_argument('--child', nargs=2, metavar=('EXPERIMENT', 'METHOD'), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.child:
         _set_up_threading(args.threading)
         keep_large_allocations()  # as every executable: image-sized buffers stay in the heap (process.memory)
-        print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load, args.rate)))
+        print(json.dumps(_child(args.child[0], args.child[1], args.frames, args.load, args.rate, args.pin_threads)))
         return 0
     from tmrp_ros.process.threads import configure_threading
 
@@ -342,6 +363,7 @@ def main(argv: list[str] | None = None) -> int:
         f'process (peak RSS is that process), threading {args.threading}, image-sized buffers kept in the heap'
         + ('' if args.load else ', cv2.registerDepth timed in the same process')
         + (f"; the method's frames paced at {args.rate:g} Hz (idle between them)" if args.rate else '')
+        + ('; pinned per frame as the node pins them' if args.pin_threads else '')
     )
     if not args.load:
         print(
@@ -370,6 +392,7 @@ def main(argv: list[str] | None = None) -> int:
             cmd = [sys.executable, '-m', 'tmrp_ros.bench.core', '--frames', str(args.frames), '--child', exp, method]
             cmd += ['--threading', args.threading] + (['--load'] if args.load else [])
             cmd += ['--rate', repr(args.rate)] if args.rate else []
+            cmd += ['--pin-threads'] if args.pin_threads else []
             out = subprocess.run(cmd, check=False, capture_output=True, text=True)
             if out.returncode != 0:
                 last = (out.stderr.strip().splitlines() or ['no output'])[-1]

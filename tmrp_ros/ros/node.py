@@ -20,6 +20,7 @@ running. With no input for a few seconds it warns, naming each topic it waits on
 from __future__ import annotations
 
 import collections
+import contextlib
 import dataclasses
 import threading
 import time
@@ -35,6 +36,7 @@ from tmrp_ros.core import CameraModel, Registration, TmrpError, warm_up
 from tmrp_ros.core.errors import CalibrationError, EncodingError, InputError
 from tmrp_ros.core.registration import check_source_size
 from tmrp_ros.process.memory import keep_large_allocations
+from tmrp_ros.process.pinning import FramePinning
 from tmrp_ros.process.threads import concurrent_launches_safe, configure_threading
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.compressed import message_to_array
@@ -163,7 +165,8 @@ class RegisterNode(Node):
         self._outputs = Outputs(self, self._settings, out_qos, qo)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
-        # -- worker, then subscriptions
+        # -- worker, then subscriptions; the worker pins its kernel threads per frame (pin_threads, process.pinning)
+        self._pinning = FramePinning()
         self._worker = threading.Thread(target=self._work, name='tmrp_worker', daemon=True)
         self._worker.start()
         in_qos = qos_from_name(v['input_qos'], v['queue_size'])
@@ -365,6 +368,9 @@ class RegisterNode(Node):
 
     # ------------------------------------------------------------------ worker
     def _work(self) -> None:
+        if self._settings.values['pin_threads']:
+            self._pinning.prepare()  # this thread's kernel threads (libgomp keeps a pool per calling thread)
+            self.get_logger().info(f'kernel threads pinned per frame: {self._pinning.state}')
         while True:
             with self._lock:
                 while self._slot is None and not self._stop:
@@ -559,7 +565,9 @@ class RegisterNode(Node):
         guide = self._guide_for(stamp, settings, reg.target) if guided else None
         t_register = time.perf_counter()
         out = self._outputs.depth_buffer(reg.target.height, reg.target.width, depth.dtype.newbyteorder('='), settings)
-        result = reg.register(depth, channels, guide=guide, out=out)  # out: the message's bytes (no copy per frame)
+        pin = self._pinning.frame() if settings.values['pin_threads'] else contextlib.nullcontext()
+        with pin:
+            result = reg.register(depth, channels, guide=guide, out=out)  # out: the message's bytes (no copy per frame)
         t_publish = time.perf_counter()
         header = depth_msg.header
         if settings.values['use_rgb_timestamp'] and rgb_info is not None:

@@ -167,6 +167,13 @@ PARAMETERS: tuple[Parameter, ...] = (
     ),
     Parameter('diagnostics_period', 1.0, 'Seconds between /diagnostics messages.'),
     Parameter(
+        'pin_threads',
+        True,
+        "For each frame, pin the registering thread and numba's worker threads to a CPU each (Linux, numba's OpenMP "
+        'layer; free again between frames): on a virtual machine a frame after an idle gap otherwise runs both on '
+        'one vCPU.',
+    ),
+    Parameter(
         'image_transport',
         'raw',
         'How image inputs arrive (image_transport): raw, or compressed (depth subscribes <topic>/compressedDepth, '

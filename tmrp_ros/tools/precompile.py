@@ -45,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
 
     warm_up_rvl()  # the compressedDepth RVL codec (a second or two cold)
     warm_up_points()  # depth_registered/points (a few seconds cold)
+    from tmrp_ros.process.pinning import FramePinning
+
+    FramePinning().prepare()  # the node's per-frame pinning finds its kernel threads with a small parallel kernel
     print(f'tmrp_ros_precompile: {", ".join(args.methods)} ready in {time.monotonic() - t0:.1f} s', flush=True)
     return 0
 

@@ -63,7 +63,8 @@
     diagnostics_period: 1.0
     # For each frame, pin the registering thread and numba's worker threads to a CPU each (Linux, numba's OpenMP
     # layer; free again between frames): on a virtual machine a frame after an idle gap otherwise runs both on one vCPU.
-    pin_threads: true
+    # Off by default: with the consumers on the same cores it can starve their DDS receive (README).
+    pin_threads: false
     # How image inputs arrive (image_transport): raw, or compressed (depth subscribes <topic>/compressedDepth,
     # channels and the RGB image <topic>/compressed). (raw | compressed)
     image_transport: 'raw'

@@ -113,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--method', choices=METHODS, default='zbuffer')
     parser.add_argument('--ir', action='store_true', help='also register the IR channel')
     parser.add_argument('--no-floor', action='store_true', help='skip the transport floor (the null node) rows')
+    parser.add_argument('--pin-threads', action='store_true', help='run the node with pin_threads:=true (see README)')
     args = parser.parse_args(argv)
     configure_threading()  # before numba starts its threads (tmrp_ros.process.threads)
     env = local_ros_env(int(os.environ['ROS_DOMAIN_ID']) if 'ROS_DOMAIN_ID' in os.environ else None)
@@ -120,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
     print(
         f'end-to-end: publisher -> node -> subscriber, {os.cpu_count()} CPUs shared, publisher at '
         f'{args.rate:.0f} Hz, method {args.method}{" + IR" if args.ir else ""}, {args.seconds:.0f} s measured'
+        + (', the node pinned per frame (pin_threads true)' if args.pin_threads else '')
     )
     print(
         f'{"exp":>5} {"sizes":>20} {"frames/s":>9} {"lat med ms":>10} {"lat p95 ms":>10} {"node ms":>8} '
@@ -148,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
         ]
         if args.ir:
             node += ['-p', "channels:=['ir']"]
+        if args.pin_threads:
+            node += ['-p', 'pin_threads:=true']
         runs = [('node', 'tmrp_ros.ros.node', node, 'tmrp_register_node')]
         if not args.no_floor:
             runs.append(('floor', 'tmrp_ros.bench.null_node', [], 'tmrp_null_node'))

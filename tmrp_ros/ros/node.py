@@ -165,7 +165,7 @@ class RegisterNode(Node):
         self._outputs = Outputs(self, self._settings, out_qos, qo)
         self._pub_diag = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
-        # -- worker, then subscriptions; the worker pins its kernel threads per frame (pin_threads, process.pinning)
+        # -- worker, then subscriptions; with pin_threads the worker pins its kernel threads per frame (process.pinning)
         self._pinning = FramePinning()
         self._worker = threading.Thread(target=self._work, name='tmrp_worker', daemon=True)
         self._worker.start()

@@ -168,10 +168,10 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter('diagnostics_period', 1.0, 'Seconds between /diagnostics messages.'),
     Parameter(
         'pin_threads',
-        True,
+        False,
         "For each frame, pin the registering thread and numba's worker threads to a CPU each (Linux, numba's OpenMP "
         'layer; free again between frames): on a virtual machine a frame after an idle gap otherwise runs both on '
-        'one vCPU.',
+        'one vCPU. Off by default: with the consumers on the same cores it can starve their DDS receive (README).',
     ),
     Parameter(
         'image_transport',

@@ -37,10 +37,13 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tmrp_ros.process.cli import ArgumentParser, comma_list
 from tmrp_ros.process.memory import keep_large_allocations
+
+if TYPE_CHECKING:
+    from tmrp_ros.process.pinning import FramePinning
 
 EXPERIMENTS: dict[str, tuple[tuple[int, int], tuple[int, int]]] = {
     '1': ((320, 288), (2560, 1440)),
@@ -86,7 +89,7 @@ def frame_times(
     frames: int,
     cpu: list[float] | None = None,
     period_s: float = 0.0,
-    pinning: Any = None,
+    pinning: FramePinning | None = None,
 ) -> list[float]:
     """
     Seconds per ``reg.register`` call over ``frames`` calls cycling through depth_frames (after one untimed).
@@ -164,7 +167,12 @@ class BusyCore:
 
 
 def _load_times(
-    reg: Any, depth_frames: list[Any], frames: int, rounds: int = 5, period_s: float = 0.0, pinning: Any = None
+    reg: Any,
+    depth_frames: list[Any],
+    frames: int,
+    rounds: int = 5,
+    period_s: float = 0.0,
+    pinning: FramePinning | None = None,
 ) -> dict[str, Any]:
     """
     Median ms on 1 thread quiet, on every thread quiet, and on every thread with one core busy.

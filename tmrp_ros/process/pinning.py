@@ -75,11 +75,6 @@ class FramePinning:
         self._saved: set[int] = set()  # the calling thread's CPUs before the frame
         self.state = 'on (workers not yet found)' if enabled else 'off (disabled)'
 
-    @property
-    def active(self) -> bool:
-        """Whether frames are pinned (False once turned off)."""
-        return self._on
-
     def _off(self, why: str) -> None:
         self._on = False
         self.state = f'off ({why})'

@@ -5,7 +5,7 @@ The z-buffer's block pass, depth only: the cells of a block of BLOCK source cell
 
 _draw_block computes, in passes vectorized over the block's cells, what _cell_general computes cell by cell (the
 triangles' tests and set-up, then every row's bounds and split 1/Z planes), then draws each cell's rows as the cell
-pass does: the same pixels and values (tested). Written for LLVM's loop vectorizer, which takes innermost loops
+pass does, a narrow cell's rows as 8-lane vectors (:mod:`._rows8`): the same pixels and values (tested). Written for LLVM's loop vectorizer, which takes innermost loops
 without calls or early exits whose memory accesses it can order: so the lane loops read and write one scratch array at
 constant offsets or a second array at unsigned ones, call no numba builtin that stays a call (min and max of floats,
 int()), and pass no arrays to inlined helpers (their reference counting is a call). Conventions: :mod:`._edges`.
@@ -20,6 +20,7 @@ from numba import njit
 
 from tmrp_ros.core.kernels._edges import BLOCK, _edge_bound, _pads
 from tmrp_ros.core.kernels._jit import BORROWING
+from tmrp_ros.core.kernels._rows8 import row_max8
 from tmrp_ros.core.kernels._select import _fmax, _fmin, opaque
 from tmrp_ros.core.kernels.zbuffer_cell import (
     CELL_LANES,
@@ -36,13 +37,13 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
 #: (depth, IR and labels alike; one process, one thread), the same bits.
 FAST_ROWS = 12
 
-#: With channels, a cell of the block pass at most NARROW_LANES columns wide (#1: 83 % of the cells, of 5-9 columns;
-#: #2: nearly all, of 4-6) is drawn in row passes of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values
-#: (a pixel's value depends on its column's offset from the triangle's first column, an integer either way). Measured
-#: (kernels alone, one process): an IR channel at #1 and #2 0.88-0.91x the time. Sets with a nearest channel keep
-#: CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two), and so does depth only: there the row
-#: passes are a small part, and a lane count chosen per cell measured 1-4 % slower (a constant-count loop per kind,
-#: branched per row, 1.5x slower).
+#: A cell of the block pass at most NARROW_LANES columns wide (#1: 83 % of the cells, of 5-9 columns; #2: nearly all,
+#: of 4-6) is drawn in rows of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values (a
+#: pixel's value depends on its column's offset from the triangle's first column, an integer either way). Depth only,
+#: each row is one 8-lane vector (:func:`._rows8.row_max8`; as a lane loop of constant count LLVM left it scalar, 1.5x
+#: slower): the kernel 0.93x the time at #1 and 0.91-0.93x at #2 on one thread and two (one process, alternating).
+#: With channels, row passes of a runtime lane count: an IR channel at #1 and #2 0.88-0.91x the time; sets with a
+#: nearest channel keep CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two).
 NARROW_LANES = 8
 
 
@@ -402,8 +403,8 @@ def _block_setup(
     width: int,
     bs: np.ndarray,
 ) -> int:
-    """_setup_lanes without the channel kernel's extra rows."""
-    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False, False)
+    """_setup_lanes without the channel kernel's extra rows; a cell of at most NARROW_LANES columns is kind 3."""
+    return _setup_lanes(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, bs[:0], False, True)
 
 
 @njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
@@ -453,7 +454,7 @@ def _draw_block(
 
     Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
     branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
-    CELL_LANES-wide passes as _draw_cell_z. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
+    CELL_LANES-wide passes as _draw_cell_z, or for a cell of at most NARROW_LANES columns as one 8-lane vector each. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
     _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
     triangle, a cell taller than FAST_ROWS or wider than CELL_LANES. Inlined into raster_zbuffer's band loop: as a
     call, passing its arrays cost about 85 ns a block, 2.1 of 15.8 ms at 848x480 -> 1280x720 (measured, one thread).
@@ -478,6 +479,7 @@ def _draw_block(
         d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
         ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
+        narrow = kind == 3.0
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
@@ -489,6 +491,9 @@ def _draw_block(
             e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
             g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
             e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
+            if narrow:  # one 8-lane vector (see NARROW_LANES)
+                row_max8(izbuf, uy, np.uint64(xw), g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2)
+                continue
             for k in range(CELL_LANES):
                 fk = np.float32(k)
                 p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)

@@ -1,0 +1,103 @@
+# Copyright 2026 The tmrp_ros Authors
+# SPDX-License-Identifier: Apache-2.0
+"""row_max8 (one narrow z-buffer row as an 8-lane vector) must give the block pass's lane loop bit for bit."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numba import njit
+from numba.core.errors import TypingError
+
+from tmrp_ros.core.kernels._rows8 import ROW8_LANES, row_max8
+from tmrp_ros.core.kernels._select import _fmax, opaque
+from tmrp_ros.core.kernels.zbuffer_cell import _lane_p
+
+
+@njit(cache=False)
+def _lane_loop(izbuf: np.ndarray, uy: int, ux: int, p: np.ndarray) -> None:
+    """The block pass's row, as _draw_block writes it for CELL_LANES, here for ROW8_LANES lanes."""
+    for k in range(ROW8_LANES):
+        fk = np.float32(k)
+        p1 = _lane_p(fk, p[0], p[1], p[2], p[3], p[4], p[5])
+        p2 = _lane_p(fk, p[6], p[7], p[8], p[9], p[10], p[11])
+        at = np.uint64(ux + k)
+        izbuf[np.uint64(uy), at] = _fmax(opaque(izbuf[np.uint64(uy), at]), _fmax(p1, p2))
+
+
+@njit(cache=False)
+def _vector(izbuf: np.ndarray, uy: int, ux: int, p: np.ndarray) -> None:
+    row_max8(
+        izbuf, np.uint64(uy), np.uint64(ux), p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11]
+    )
+
+
+def _params(rng: np.random.Generator) -> np.ndarray:
+    """Two triangles' rows: planes of mixed magnitudes (rounding shows any change of order), bounds on and off lanes."""
+    bounds = np.array([-np.inf, -3.0, -1.0, 0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 11.0], np.float32)
+    p = np.empty(12, np.float32)
+    for t in (0, 6):
+        p[t] = rng.normal(0.0, 10.0 ** rng.integers(-4, 2))  # g
+        p[t + 1] = rng.normal(0.0, 10.0 ** rng.integers(-6, 0))  # e
+        p[t + 2] = rng.normal(0.0, 10.0 ** rng.integers(-7, -1))  # gx
+        p[t + 3] = np.float32(rng.integers(0, 9)) if rng.random() < 0.5 else rng.normal(0.0, 3.0)  # d
+        if rng.random() < 0.1:
+            p[t : t + 3] = -0.0  # a plane of -0.0 inside its bounds, against +0.0 outside: the order of the selects
+        lo, hi = rng.choice(bounds, 2)
+        p[t + 4], p[t + 5] = (lo, hi) if rng.random() < 0.8 else (hi, lo)  # some rows draw nothing
+    if rng.random() < 0.2:
+        p[6:] = p[:6]  # ties between the two triangles
+    return p
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_row_max8_equals_the_lane_loop_bit_for_bit(seed: int) -> None:
+    """Random rows into a z-buffer of zeros, older values, negatives and signed zeros, at every column and the border."""
+    rng = np.random.default_rng(seed)
+    height, width = 3, 21
+    start = rng.normal(0.0, 0.1, (height, width)).astype(np.float32)
+    start[rng.random((height, width)) < 0.4] = 0.0
+    start[rng.random((height, width)) < 0.05] = -0.0
+    want, got = start.copy(), start.copy()
+    for _ in range(400):
+        uy, ux = int(rng.integers(0, height)), int(rng.integers(0, width - ROW8_LANES + 1))
+        p = _params(rng)
+        _lane_loop(want, uy, ux, p)
+        _vector(got, uy, ux, p)
+    assert (want != start).mean() > 0.3  # the rows drew
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+@pytest.mark.parametrize('b_inside', [False, True])
+def test_row_max8_keeps_the_lane_loops_choice_between_signed_zeros(b_inside: bool) -> None:
+    """Triangle a a plane of -0.0, b +0.0 (outside its bounds, or a plane of +0.0), over negatives: a's -0.0 wins."""
+    p = np.array([-0.0, -0.0, -0.0, 0.0, -np.inf, np.inf, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0], np.float32)
+    if b_inside:
+        p[10:] = (-np.inf, np.inf)
+    want, got = np.full((1, 8), -1.0, np.float32), np.full((1, 8), -1.0, np.float32)
+    _lane_loop(want, 0, 0, p)
+    _vector(got, 0, 0, p)
+    assert np.signbit(want).all()
+    assert (want == 0.0).all()
+    np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+def test_row_max8_writes_only_its_eight_pixels() -> None:
+    """A row at the right border and one at the left change their eight pixels of their row, nothing else."""
+    izbuf = np.zeros((2, 12), np.float32)
+    p = np.array([1.0, 0.0, 0.0, 0.0, -np.inf, np.inf] * 2, np.float32)  # every lane 1.0
+    _vector(izbuf, 1, 4, p)
+    _vector(izbuf, 0, 0, p)
+    want = np.zeros((2, 12), np.float32)
+    want[1, 4:] = 1.0
+    want[0, :8] = 1.0
+    np.testing.assert_array_equal(izbuf, want)
+
+
+def test_row_max8_refuses_other_arrays_at_typing() -> None:
+    """A float64 or non-contiguous z-buffer is a typing error, not a wrong write."""
+    p = np.zeros(12, np.float32)
+    with pytest.raises(TypingError):
+        _vector(np.zeros((2, 12), np.float64), 0, 0, p)
+    with pytest.raises(TypingError):
+        _vector(np.zeros((2, 24), np.float32)[:, ::2], 0, 0, p)

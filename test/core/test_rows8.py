@@ -1,6 +1,7 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""row_max8 (one narrow z-buffer row as an 8-lane vector) must give the block pass's lane loop bit for bit."""
+"""row_max8 and channel_row8 (one narrow z-buffer row as an 8-lane vector, depth only and with a linear channel) must
+give the block passes' lane loops bit for bit."""
 
 from __future__ import annotations
 
@@ -9,8 +10,8 @@ import pytest
 from numba import njit
 from numba.core.errors import TypingError
 
-from tmrp_ros.core.kernels._rows8 import ROW8_LANES, row_max8
-from tmrp_ros.core.kernels._select import _fmax, opaque
+from tmrp_ros.core.kernels._rows8 import ROW8_LANES, channel_row8, row_max8
+from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.zbuffer_cell import _lane_p
 
 
@@ -30,6 +31,46 @@ def _vector(izbuf: np.ndarray, uy: int, ux: int, p: np.ndarray) -> None:
     row_max8(
         izbuf, np.uint64(uy), np.uint64(ux), p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11]
     )
+
+
+@njit(cache=False)
+def _channel_lane_loop(
+    izbuf: np.ndarray, cbuf: np.ndarray, ch: int, uy: int, ux: int, p: np.ndarray, last: bool
+) -> None:
+    """The channel kernel's rows (_draw_block_channels): a channel before the last, or the last and the row's 1/Z."""
+    uch, y = np.uint64(ch), np.uint64(uy)
+    for k in range(ROW8_LANES):
+        fk = np.float32(np.int32(k))
+        p1 = _lane_p(fk, p[0], p[1], p[2], p[3], p[4], p[5])
+        p2 = _lane_p(fk, p[6], p[7], p[8], p[9], p[10], p[11])
+        at = np.uint64(ux + k)
+        q1 = p[12] + (p[13] + p[14] * (fk + p[3]))
+        q2 = p[15] + (p[16] + p[17] * (fk + p[9]))
+        if not last:
+            old = izbuf[y, at]
+            cur = select(p1 > old, q1, opaque(cbuf[uch, y, at]))
+            cbuf[uch, y, at] = select(p2 > _fmax(old, p1), q2, cur)
+        else:
+            old = opaque(izbuf[y, at])
+            best = _fmax(old, p1)
+            cur = select(p1 > old, q1, opaque(cbuf[uch, y, at]))
+            cbuf[uch, y, at] = select(p2 > best, q2, cur)
+            izbuf[y, at] = _fmax(best, p2)
+
+
+@njit(cache=False)
+def _channel_vector(izbuf: np.ndarray, cbuf: np.ndarray, ch: int, uy: int, ux: int, p: np.ndarray, last: bool) -> None:
+    uch, y, x = np.uint64(ch), np.uint64(uy), np.uint64(ux)
+    if last:
+        channel_row8(
+            izbuf, cbuf, uch, y, x, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
+            p[12], p[13], p[14], p[15], p[16], p[17], True,
+        )  # fmt: skip
+    else:
+        channel_row8(
+            izbuf, cbuf, uch, y, x, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
+            p[12], p[13], p[14], p[15], p[16], p[17], False,
+        )  # fmt: skip
 
 
 def _params(rng: np.random.Generator) -> np.ndarray:
@@ -80,6 +121,27 @@ def test_row_max8_keeps_the_lane_loops_choice_between_signed_zeros(b_inside: boo
     assert np.signbit(want).all()
     assert (want == 0.0).all()
     np.testing.assert_array_equal(got.view(np.uint32), want.view(np.uint32))
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_channel_row8_equals_the_channel_lane_loops_bit_for_bit(seed: int) -> None:
+    """Rows of two channels (the first before the last, the second the last with the 1/Z) in random order."""
+    rng = np.random.default_rng(50 + seed)
+    height, width = 3, 21
+    start_z = rng.normal(0.0, 0.1, (height, width)).astype(np.float32)
+    start_z[rng.random((height, width)) < 0.4] = 0.0
+    start_c = rng.normal(0.0, 100.0, (2, height, width)).astype(np.float32)
+    want_z, got_z, want_c, got_c = start_z.copy(), start_z.copy(), start_c.copy(), start_c.copy()
+    for _ in range(400):
+        uy, ux = int(rng.integers(0, height)), int(rng.integers(0, width - ROW8_LANES + 1))
+        p = np.concatenate([_params(rng), rng.normal(0.0, 10.0 ** rng.integers(-3, 3), 6).astype(np.float32)])
+        for ch in (0, 1):
+            _channel_lane_loop(want_z, want_c, ch, uy, ux, p, ch == 1)
+            _channel_vector(got_z, got_c, ch, uy, ux, p, ch == 1)
+    assert (want_c != start_c).mean() > 0.3  # both channels and the 1/Z drew
+    assert (want_z != start_z).mean() > 0.3
+    np.testing.assert_array_equal(got_c.view(np.uint32), want_c.view(np.uint32))
+    np.testing.assert_array_equal(got_z.view(np.uint32), want_z.view(np.uint32))
 
 
 def test_row_max8_writes_only_its_eight_pixels() -> None:

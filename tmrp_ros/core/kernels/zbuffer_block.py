@@ -39,11 +39,12 @@ FAST_ROWS = 12
 
 #: A cell of the block pass at most NARROW_LANES columns wide (#1: 83 % of the cells, of 5-9 columns; #2: nearly all,
 #: of 4-6) is drawn in rows of NARROW_LANES lanes instead of CELL_LANES: half the lanes, the same pixels and values (a
-#: pixel's value depends on its column's offset from the triangle's first column, an integer either way). Depth only,
-#: each row is one 8-lane vector (:func:`._rows8.row_max8`; as a lane loop of constant count LLVM left it scalar, 1.5x
-#: slower): the kernel 0.93x the time at #1 and 0.91-0.93x at #2 on one thread and two (one process, alternating).
-#: With channels, row passes of a runtime lane count: an IR channel at #1 and #2 0.88-0.91x the time; sets with a
-#: nearest channel keep CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two).
+#: pixel's value depends on its column's offset from the triangle's first column, an integer either way). Each row is
+#: one 8-lane vector (:mod:`._rows8`; as a lane loop of constant count LLVM left it scalar, 1.5x slower). Depth only:
+#: the kernel 0.93x the time at #1 and 0.91-0.93x at #2 on one thread and two (one process, alternating). With linear
+#: channels (no nearest one): in row passes of a runtime lane count an IR channel had measured 0.88-0.91x the time of
+#: 16 lanes; as vectors, against those, IR 0.88-0.94x at #1 and 0.89x at #2, two linear channels 0.81-0.89x. Sets
+#: with a nearest channel keep CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two).
 NARROW_LANES = 8
 
 

@@ -24,6 +24,7 @@ from numba import njit, prange
 from tmrp_ros.core.kernels._claim import claim
 from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels._jit import BORROWING
+from tmrp_ros.core.kernels._rows8 import channel_row8
 from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.channel_stores import _divide_store
 from tmrp_ros.core.kernels.footprints import _band_footprints
@@ -34,7 +35,6 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     _TRI_B,
     BLOCK_SCRATCH_ROWS,
     FAST_ROWS,
-    NARROW_LANES,
     _block_rows,
     _block_setup_ext,
     _pick,
@@ -251,8 +251,8 @@ def _block_channels(
     Per row of a cell, a pass per channel (before the row's 1/Z is updated: a triangle's c/Z is kept where its
     1/Z beats the pixel's, a at the old value, b at the better of old and a's, so the first writer wins ties as
     in _draw_z); the last channel's pass also updates the row's 1/Z as _draw_block does. In CELL_LANES lanes or,
-    without a nearest channel for a cell of at most NARROW_LANES columns, NARROW_LANES (the same values). A nearest
-    channel (only with mixed, a constant where _draw_block_channels inlines this) takes the value of the vertex with
+    without a nearest channel for a cell of at most NARROW_LANES columns, one 8-lane vector a row (channel_row8, the
+    same values). A nearest channel (only with mixed, a constant where _draw_block_channels inlines this) takes the value of the vertex with
     the largest perspective-correct weight, _draw_z's pick in float64 lanes; where the cell's corners agree it takes
     their one value without the weights. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
     are scratch. The cells the block pass does not take go through _cell_linear.
@@ -284,7 +284,7 @@ def _block_channels(
             continue
         fxw = bs[(_CELL + 3) * BLOCK + c]
         xw = np.int64(fxw)
-        lanes = CELL_LANES if mixed or kind != 3.0 else NARROW_LANES  # see NARROW_LANES (mixed: a constant)
+        narrow = (not mixed) & (kind == 3.0)  # one 8-lane vector a row (see NARROW_LANES; mixed: a constant)
         gx1 = np.float32(bs[(_TRI_A + 21) * BLOCK + c])
         gx2 = np.float32(bs[(_TRI_B + 21) * BLOCK + c])
         d1 = np.float32(fxw - bs[_TRI_A * BLOCK + c])
@@ -313,7 +313,7 @@ def _block_channels(
                     v2c = qrows[qv + np.uint64(5 * BLOCK)]
                     if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):
                         # one value per triangle (a label's inside): whichever vertex weighs most, the pick is it
-                        for k in range(lanes):
+                        for k in range(CELL_LANES):
                             fk = np.float32(np.int32(k))  # int32: see the kernels package
                             p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                             p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
@@ -340,7 +340,7 @@ def _block_channels(
                     r2a = wrows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
                     r2b = wrows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
                     r2c = wrows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
-                    for k in range(lanes):
+                    for k in range(CELL_LANES):
                         fk = np.float32(np.int32(k))
                         p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                         p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
@@ -368,8 +368,21 @@ def _block_channels(
                 qs = np.uint64((ch * _QROWS + 4 * FAST_ROWS) * BLOCK + c)
                 qx1 = qrows[qs]
                 qx2 = qrows[qs + np.uint64(BLOCK)]
+                if narrow:
+                    ux8 = np.uint64(xw)
+                    if ch < n_ch - 1:
+                        channel_row8(
+                            izbuf, cbuf, uch, uy, ux8, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2,
+                            qg1, qe1, qx1, qg2, qe2, qx2, False,
+                        )  # fmt: skip
+                    else:
+                        channel_row8(
+                            izbuf, cbuf, uch, uy, ux8, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2,
+                            qg1, qe1, qx1, qg2, qe2, qx2, True,
+                        )  # fmt: skip
+                    continue
                 if ch < n_ch - 1:
-                    for k in range(lanes):
+                    for k in range(CELL_LANES):
                         fk = np.float32(np.int32(k))
                         p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                         p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
@@ -378,7 +391,7 @@ def _block_channels(
                         cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
                         cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
                     continue
-                for k in range(lanes):  # the last channel, and the row's 1/Z
+                for k in range(CELL_LANES):  # the last channel, and the row's 1/Z
                     fk = np.float32(np.int32(k))
                     p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
                     p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)

@@ -21,6 +21,9 @@ from llvmlite import ir
 from numba import types
 from numba.extending import intrinsic
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
 #: The lanes of row_max8.
 ROW8_LANES = 8
 
@@ -168,33 +171,8 @@ def _channel_row8(
     return sig, codegen
 
 
-if TYPE_CHECKING:
-    import numpy as np
-
-    def row_max8(
-        izbuf: np.ndarray,
-        uy: int,
-        ux: int,
-        g1: float, e1: float, gx1: float, d1: float, lo1: float, hi1: float,
-        g2: float, e2: float, gx2: float, d2: float, lo2: float, hi2: float,
-    ) -> None:  # fmt: skip
-        """One narrow row into izbuf (see _row_max8): what numba compiles the call to, as mypy sees it."""
-        ...
-
-    def channel_row8(
-        izbuf: np.ndarray,
-        cbuf: np.ndarray,
-        uch: int,
-        uy: int,
-        ux: int,
-        g1: float, e1: float, gx1: float, d1: float, lo1: float, hi1: float,
-        g2: float, e2: float, gx2: float, d2: float, lo2: float, hi2: float,
-        qg1: float, qe1: float, qx1: float, qg2: float, qe2: float, qx2: float,
-        last: bool,
-    ) -> None:  # fmt: skip
-        """One narrow channel row (see _channel_row8), as mypy sees it."""
-        ...
-
-else:
-    row_max8 = _row_max8
-    channel_row8 = _channel_row8
+#: ``row_max8(izbuf, uy, ux, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2)`` (kernels only; see _row_max8).
+row_max8: Callable[..., None] = _row_max8
+#: ``channel_row8(izbuf, cbuf, uch, uy, ux, <the 12 of row_max8>, qg1, qe1, qx1, qg2, qe2, qx2, last)`` (kernels
+#: only; see _channel_row8).
+channel_row8: Callable[..., None] = _channel_row8

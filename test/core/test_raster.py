@@ -88,6 +88,24 @@ def _with_channels(
     return out, chan_out
 
 
+def _tied_mesh(
+    rng: np.random.Generator, size: tuple[int, int], pitch: float, ratio: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A jittered mesh over the image and past its border: invalid corners, vertices on pixel centres, equal depths."""
+    height, width = size
+    hs, ws = int(height / pitch) + 3, int(width / pitch) + 3
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    u = ii * pitch - 2.0 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    v = jj * pitch - 1.5 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
+    u = np.where(rng.random((hs, ws)) < 0.3, np.round(u), u)
+    v = np.where(rng.random((hs, ws)) < 0.3, np.round(v), v)
+    z = 1.0 + (2.0 if np.isinf(ratio) else 0.02) * rng.random((hs, ws))
+    z[rng.random((hs, ws)) < 0.1] = 1.0  # equal depths: ties between overlapping triangles
+    u[rng.random((hs, ws)) < 0.08] = np.nan
+    v[np.isnan(u)] = np.nan
+    return u, v, z
+
+
 @pytest.mark.parametrize('seed', range(4))
 @pytest.mark.parametrize('pitch', [0.7, 3.0, 13.0])
 @pytest.mark.parametrize('ratio', [0.05, np.inf])
@@ -105,16 +123,9 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     """
     rng = np.random.default_rng(100 + seed)
     height, width = size
-    hs, ws = int(height / pitch) + 3, int(width / pitch) + 3
+    u, v, z = _tied_mesh(rng, size, pitch, ratio)
+    hs, ws = u.shape
     jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
-    u = ii * pitch - 2.0 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
-    v = jj * pitch - 1.5 + rng.normal(0.0, 0.35 * pitch, (hs, ws))
-    u = np.where(rng.random((hs, ws)) < 0.3, np.round(u), u)
-    v = np.where(rng.random((hs, ws)) < 0.3, np.round(v), v)
-    z = 1.0 + (2.0 if np.isinf(ratio) else 0.02) * rng.random((hs, ws))
-    z[rng.random((hs, ws)) < 0.1] = 1.0  # equal depths: ties between overlapping triangles
-    u[rng.random((hs, ws)) < 0.08] = np.nan
-    v[np.isnan(u)] = np.nan
     vals = rng.random((4, hs, ws)).astype(np.float32) * 1000
     vals[1] -= 500.0  # signed values: the c/Z plane crosses zero
     nearest = np.array([False, False, True, False] if seed % 2 else [False, True, False, True])
@@ -129,6 +140,22 @@ def test_block_pass_channels_equal_the_per_triangle_channel_path(
     assert np.isfinite(want).mean() > (0.4 if width > 16 else 0.1)  # a 12-wide target: few, large cells
     np.testing.assert_array_equal(got_depth, want_depth)
     np.testing.assert_array_equal(got, want)  # NaN where empty, on both
+
+
+@pytest.mark.parametrize('seed', range(3))
+@pytest.mark.parametrize('pitch', [3.0, 6.0])
+@pytest.mark.parametrize('ratio', [0.05, np.inf])
+def test_one_linear_channel_equals_the_per_triangle_channel_path(seed: int, pitch: float, ratio: float) -> None:
+    """One linear channel (IR) takes its own narrow rows (its slopes loaded once a cell): the per-triangle bits."""
+    rng = np.random.default_rng(200 + seed)
+    u, v, z = _tied_mesh(rng, (40, 64), pitch, ratio)
+    vals = (rng.random((1, *u.shape)).astype(np.float32) - 0.5) * 1000
+    nearest = np.zeros(1, np.bool_)
+    want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, (40, 64), ratio)
+    got_depth, got = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, (40, 64), ratio)
+    assert np.isfinite(want).mean() > 0.4
+    np.testing.assert_array_equal(got_depth, want_depth)
+    np.testing.assert_array_equal(got, want)
 
 
 @pytest.mark.parametrize('ratio', [0.05, np.inf])

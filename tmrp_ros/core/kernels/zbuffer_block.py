@@ -43,8 +43,9 @@ FAST_ROWS = 12
 #: one 8-lane vector (:mod:`._rows8`; as a lane loop of constant count LLVM left it scalar, 1.5x slower). Depth only:
 #: the kernel 0.93x the time at #1 and 0.91-0.93x at #2 on one thread and two (one process, alternating). With linear
 #: channels (no nearest one): in row passes of a runtime lane count an IR channel had measured 0.88-0.91x the time of
-#: 16 lanes; as vectors, against those, IR 0.88-0.94x at #1 and 0.89x at #2, two linear channels 0.81-0.89x. Sets
-#: with a nearest channel keep CELL_LANES (labels measured 0.92-0.96x on one thread but 1.03-1.08x on two).
+#: 16 lanes; as vectors, against those, IR 0.88-0.94x at #1 and 0.89x at #2, two linear channels 0.81-0.89x, and a
+#: single linear channel's rows with the cell's slopes loaded once (not per row) IR 0.94x at #1 and 0.84x at #2 again
+#: (one core busy). Sets with a nearest channel keep CELL_LANES (labels 0.92-0.96x on one thread, 1.03-1.08x on two).
 NARROW_LANES = 8
 
 

@@ -291,6 +291,23 @@ def _block_channels(
         d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
         ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
+        if narrow & (n_ch == 1):  # one linear channel (IR): its per-cell slopes loaded once, not per row
+            qx1 = qrows[np.uint64(4 * FAST_ROWS * BLOCK) + np.uint64(c)]
+            qx2 = qrows[np.uint64((4 * FAST_ROWS + 1) * BLOCK) + np.uint64(c)]
+            ux8 = np.uint64(xw)
+            for r in range(yb - ya + 1):
+                uy = np.uint64(ya - y0 + r)
+                at = np.uint64(r * BLOCK) + np.uint64(c)
+                channel_row8(
+                    izbuf, cbuf, np.uint64(0), uy, ux8,
+                    rows[at + np.uint64(4 * FAST_ROWS * BLOCK)], rows[at + np.uint64(5 * FAST_ROWS * BLOCK)], gx1, d1,
+                    rows[at], rows[at + np.uint64(FAST_ROWS * BLOCK)],
+                    rows[at + np.uint64(6 * FAST_ROWS * BLOCK)], rows[at + np.uint64(7 * FAST_ROWS * BLOCK)], gx2, d2,
+                    rows[at + np.uint64(2 * FAST_ROWS * BLOCK)], rows[at + np.uint64(3 * FAST_ROWS * BLOCK)],
+                    qrows[at], qrows[at + np.uint64(FAST_ROWS * BLOCK)], qx1,
+                    qrows[at + np.uint64(2 * FAST_ROWS * BLOCK)], qrows[at + np.uint64(3 * FAST_ROWS * BLOCK)], qx2, True,
+                )  # fmt: skip
+            continue
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups

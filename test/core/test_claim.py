@@ -10,7 +10,7 @@ import pytest
 from numba import njit, prange
 from numba.core.errors import TypingError
 
-from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._claim import claim, claim_band
 
 
 @njit(cache=False, parallel=True)
@@ -45,3 +45,21 @@ def test_a_counter_of_another_dtype_is_refused() -> None:
 
     with pytest.raises(TypingError):
         claim_int32(np.zeros(1, np.int32))
+
+
+@njit(cache=False)
+def _bands(n_bands: int, band_rows: int, height: int) -> np.ndarray:
+    counter = np.zeros(1, np.int64)
+    got = np.full((n_bands + 2, 2), -7, np.int64)
+    for k in range(n_bands + 2):
+        got[k, 0], got[k, 1] = claim_band(counter, n_bands, band_rows, height)
+    return got
+
+
+@pytest.mark.parametrize(('height', 'band_rows'), [(90, 30), (100, 30), (7, 1)])
+def test_claim_band_gives_each_band_its_rows_then_none(height: int, band_rows: int) -> None:
+    """Bands in turn with their first and last rows (inclusive, the last band shorter), then (-1, -1) for good."""
+    n_bands = -(-height // band_rows)
+    got = _bands(n_bands, band_rows, height)
+    want = [[k * band_rows, min(height, (k + 1) * band_rows) - 1] for k in range(n_bands)] + [[-1, -1]] * 2
+    np.testing.assert_array_equal(got, want)

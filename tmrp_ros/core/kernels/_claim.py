@@ -18,7 +18,8 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
 
-from numba import types
+import numpy as np
+from numba import njit, types
 from numba.extending import intrinsic
 
 
@@ -42,7 +43,6 @@ def _fetch_add(typingctx: Any, counter: Any) -> Any:
 
 
 if TYPE_CHECKING:
-    import numpy as np
 
     def claim(counter: np.ndarray) -> int:
         """The next work item (see _fetch_add): what numba compiles the call to, as mypy sees it."""
@@ -50,3 +50,17 @@ if TYPE_CHECKING:
 
 else:
     claim = _fetch_add
+
+
+@njit(cache=True, nogil=True, inline='always')
+def claim_band(counter: np.ndarray, n_bands: int, band_rows: int, height: int) -> tuple[int, int]:
+    """
+    The next band's first and last target row (inclusive) of a raster of height rows, or (-1, -1) when none is left.
+
+    Bands of band_rows rows, the last one shorter; counter as claim's.
+    """
+    band = claim(counter)
+    if band >= n_bands:
+        return -1, -1
+    y0 = np.int64(band * band_rows)
+    return y0, np.int64(min(height, y0 + band_rows) - 1)

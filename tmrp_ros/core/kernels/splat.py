@@ -15,7 +15,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._claim import claim_band
 from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 
 
@@ -49,11 +49,9 @@ def raster_splat(
     for _ in prange(n_threads):  # each thread draws the bands it claims (see _claim)
         izbuf = band_izbuf[numba.get_thread_id()]  # type: ignore[attr-defined]
         while True:
-            band = claim(counter)
-            if band >= n_bands:
+            y0, y1 = claim_band(counter, n_bands, band_rows, height)
+            if y0 < 0:
                 break
-            y0 = np.int64(band * band_rows)
-            y1 = np.int64(min(height, y0 + band_rows) - 1)
             for j in range(hs):
                 for blk in range(lo.shape[1]):
                     if hi[j, blk] < y0 - 0.5 or lo[j, blk] >= y1 + 0.5:

@@ -20,7 +20,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._claim import claim_band
 from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels.footprints import _band_footprints
 from tmrp_ros.core.kernels.zbuffer_block import BLOCK_SCRATCH_ROWS, FAST_ROWS, _draw_block
@@ -78,11 +78,9 @@ def raster_zbuffer(
         rows = np.empty(8 * FAST_ROWS * BLOCK, np.float32)
         no_mark = np.empty((0, 0), np.float32)
         while True:
-            band = claim(counter)
-            if band >= n_bands:
+            y0, y1 = claim_band(counter, n_bands, band_rows, height)
+            if y0 < 0:
                 break
-            y0 = np.int64(band * band_rows)
-            y1 = np.int64(min(height, y0 + band_rows) - 1)
             for j in range(hs - 1):
                 for blk in range(lo.shape[1]):
                     if hi[j, blk] < y0 or lo[j, blk] > y1:

@@ -21,7 +21,7 @@ import numba
 import numpy as np
 from numba import njit, prange
 
-from tmrp_ros.core.kernels._claim import claim
+from tmrp_ros.core.kernels._claim import claim_band
 from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._rows8 import channel_row8
@@ -640,11 +640,9 @@ def raster_zbuffer_channels(
         wrows = np.empty(6 * FAST_ROWS * BLOCK)
         qc = np.empty((n_ch, 2, 3))
         while True:
-            band = claim(counter)
-            if band >= n_bands:
+            y0, y1 = claim_band(counter, n_bands, band_rows, height)
+            if y0 < 0:
                 break
-            y0 = np.int64(band * band_rows)
-            y1 = np.int64(min(height, y0 + band_rows) - 1)
             for j in range(hs - 1):
                 for blk in range(lo.shape[1]):
                     if hi[j, blk] < y0 or lo[j, blk] > y1:

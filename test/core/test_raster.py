@@ -158,6 +158,37 @@ def test_one_linear_channel_equals_the_per_triangle_channel_path(seed: int, pitc
     np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.parametrize('seed', range(3))
+@pytest.mark.parametrize('pitch', [2.0, 3.0, 6.0])
+@pytest.mark.parametrize('ratio', [0.05, np.inf])
+@pytest.mark.parametrize('size', [(40, 64), (24, 21)])
+@pytest.mark.parametrize('flat', [False, True])
+def test_one_nearest_channel_equals_the_per_triangle_channel_path(
+    seed: int, pitch: float, ratio: float, size: tuple[int, int], flat: bool
+) -> None:
+    """
+    One nearest channel (labels) takes its own rows: a cell of one value a triangle in 8-lane vectors where it is
+    narrow, the vertex weights elsewhere, and a narrow cell with weights at the right border cell by cell. flat: every
+    vertex at one depth, so that folded cells tie with their neighbours (the first writer keeps its label).
+    """
+    rng = np.random.default_rng(300 + seed)
+    u, v, z = _tied_mesh(rng, size, pitch, ratio)
+    if flat:
+        z[:] = 1.0
+    hs, ws = u.shape
+    jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
+    labels = ((ii // 3 + jj // 4) % 3 * 5.0).astype(np.float32)  # patches of one value, borders between
+    labels[rng.random((hs, ws)) < 0.05] = 11.0  # lone vertices: cells whose triangles differ on one corner
+    vals = labels[None]
+    nearest = np.ones(1, np.bool_)
+    want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, size, ratio)
+    got_depth, got = _with_channels(zbuffer_channels.raster_zbuffer_channels, u, v, z, vals, nearest, size, ratio)
+    assert np.isfinite(want).mean() > 0.3
+    assert len(np.unique(want[np.isfinite(want)])) >= 2
+    np.testing.assert_array_equal(got_depth, want_depth)
+    np.testing.assert_array_equal(got, want)
+
+
 @pytest.mark.parametrize('ratio', [0.05, np.inf])
 def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: float) -> None:
     """

@@ -1,7 +1,7 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
-"""row_max8 and channel_row8 (one narrow z-buffer row as an 8-lane vector, depth only and with a linear channel) must
-give the block passes' lane loops bit for bit."""
+"""row_max8, channel_row8 and value_row8 (one narrow z-buffer row as an 8-lane vector: depth only, with a linear
+channel, with a nearest channel of one value a triangle) must give the block passes' lane loops bit for bit."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pytest
 from numba import njit
 from numba.core.errors import TypingError
 
-from tmrp_ros.core.kernels._rows8 import ROW8_LANES, channel_row8, row_max8
+from tmrp_ros.core.kernels._rows8 import ROW8_LANES, channel_row8, row_max8, value_row8
 from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.zbuffer_cell import _lane_p
 
@@ -71,6 +71,30 @@ def _channel_vector(izbuf: np.ndarray, cbuf: np.ndarray, ch: int, uy: int, ux: i
             izbuf, cbuf, uch, y, x, p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8], p[9], p[10], p[11],
             p[12], p[13], p[14], p[15], p[16], p[17], False,
         )  # fmt: skip
+
+
+@njit(cache=False)
+def _value_lane_loop(izbuf: np.ndarray, cbuf: np.ndarray, uy: int, ux: int, p: np.ndarray) -> None:
+    """The channel kernel's one-value rows of a single nearest channel: a's value p[12], b's p[13], and the 1/Z."""
+    y = np.uint64(uy)
+    for k in range(ROW8_LANES):
+        fk = np.float32(np.int32(k))
+        p1 = _lane_p(fk, p[0], p[1], p[2], p[3], p[4], p[5])
+        p2 = _lane_p(fk, p[6], p[7], p[8], p[9], p[10], p[11])
+        at = np.uint64(ux + k)
+        old = opaque(izbuf[y, at])
+        best = _fmax(old, p1)
+        cur = select(p1 > old, p[12], opaque(cbuf[0, y, at]))
+        cbuf[0, y, at] = select(p2 > best, p[13], cur)
+        izbuf[y, at] = _fmax(best, p2)
+
+
+@njit(cache=False)
+def _value_vector(izbuf: np.ndarray, cbuf: np.ndarray, uy: int, ux: int, p: np.ndarray) -> None:
+    value_row8(
+        izbuf, cbuf, np.uint64(0), np.uint64(uy), np.uint64(ux), p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7], p[8],
+        p[9], p[10], p[11], p[12], p[13],
+    )  # fmt: skip
 
 
 def _params(rng: np.random.Generator) -> np.ndarray:
@@ -139,6 +163,26 @@ def test_channel_row8_equals_the_channel_lane_loops_bit_for_bit(seed: int) -> No
             _channel_lane_loop(want_z, want_c, ch, uy, ux, p, ch == 1)
             _channel_vector(got_z, got_c, ch, uy, ux, p, ch == 1)
     assert (want_c != start_c).mean() > 0.3  # both channels and the 1/Z drew
+    assert (want_z != start_z).mean() > 0.3
+    np.testing.assert_array_equal(got_c.view(np.uint32), want_c.view(np.uint32))
+    np.testing.assert_array_equal(got_z.view(np.uint32), want_z.view(np.uint32))
+
+
+@pytest.mark.parametrize('seed', range(4))
+def test_value_row8_equals_the_one_value_lane_loop_bit_for_bit(seed: int) -> None:
+    """Rows of labels (a different value for each triangle, so that which one wins shows) over older labels."""
+    rng = np.random.default_rng(70 + seed)
+    height, width = 3, 21
+    start_z = rng.normal(0.0, 0.1, (height, width)).astype(np.float32)
+    start_z[rng.random((height, width)) < 0.4] = 0.0
+    start_c = rng.integers(0, 5, (1, height, width)).astype(np.float32)
+    want_z, got_z, want_c, got_c = start_z.copy(), start_z.copy(), start_c.copy(), start_c.copy()
+    for _ in range(400):
+        uy, ux = int(rng.integers(0, height)), int(rng.integers(0, width - ROW8_LANES + 1))
+        p = np.concatenate([_params(rng), rng.integers(5, 9, 2).astype(np.float32)])
+        _value_lane_loop(want_z, want_c, uy, ux, p)
+        _value_vector(got_z, got_c, uy, ux, p)
+    assert (want_c != start_c).mean() > 0.3
     assert (want_z != start_z).mean() > 0.3
     np.testing.assert_array_equal(got_c.view(np.uint32), want_c.view(np.uint32))
     np.testing.assert_array_equal(got_z.view(np.uint32), want_z.view(np.uint32))

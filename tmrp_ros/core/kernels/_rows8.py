@@ -1,7 +1,10 @@
 # Copyright 2026 The tmrp_ros Authors
 # SPDX-License-Identifier: Apache-2.0
 """
-One z-buffer row of a narrow cell as one 8-lane vector: :func:`row_max8` (depth), :func:`channel_row8` (a channel).
+One z-buffer row of a narrow cell as one 8-lane vector: row_max8 (depth), channel_row8, value_row8 (channels).
+
+:func:`row_max8` draws depth, :func:`channel_row8` a linear channel and :func:`value_row8` a nearest channel where
+each triangle has one value (a label's inside).
 
 The block pass draws a cell's row as a lane loop of constant width (:mod:`.zbuffer_block`). LLVM vectorizes the
 CELL_LANES-wide loop (16: two AVX2 vectors), but fully unrolls an 8-wide one into scalar code before its loop
@@ -85,6 +88,15 @@ def _is_plane(ary: Any, ndim: int) -> bool:
     return isinstance(ary, types.Array) and ary.dtype == types.float32 and ary.ndim == ndim and ary.layout == 'C'
 
 
+def _typed_as_rows(planes: tuple[tuple[Any, int], ...], indices: tuple[Any, ...], scalars: tuple[Any, ...]) -> bool:
+    """Whether an intrinsic's arguments are C-contiguous float32 planes, uint64 indices and float32 scalars."""
+    return (
+        all(_is_plane(ary, ndim) for ary, ndim in planes)
+        and all(i == types.uint64 for i in indices)
+        and all(s == types.float32 for s in scalars)
+    )
+
+
 @intrinsic
 def _row_max8(
     typingctx: Any,
@@ -102,9 +114,7 @@ def _row_max8(
     else 0; max as _fmax (select(b > a, b, a)), the loaded value through llvm.canonicalize as opaque does.
     """
     scalars = (g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2)
-    if not _is_plane(izbuf, 2) or uy != types.uint64 or ux != types.uint64:
-        return None
-    if any(s != types.float32 for s in scalars):
+    if not _typed_as_rows(((izbuf, 2),), (uy, ux), scalars):
         return None
     sig = types.none(izbuf, uy, ux, *scalars)
 
@@ -143,9 +153,9 @@ def _channel_row8(
     (H, W) and cbuf (C, H, W) C-contiguous float32, uch, uy, ux uint64 (unchecked), the rest float32.
     """
     scalars = (g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2, qg1, qe1, qx1, qg2, qe2, qx2)
-    if not (_is_plane(izbuf, 2) and _is_plane(cbuf, 3)) or any(i != types.uint64 for i in (uch, uy, ux)):
-        return None
-    if any(s != types.float32 for s in scalars) or not isinstance(last, types.BooleanLiteral):
+    if not _typed_as_rows(((izbuf, 2), (cbuf, 3)), (uch, uy, ux), scalars) or not isinstance(
+        last, types.BooleanLiteral
+    ):
         return None
     sig = types.none(izbuf, cbuf, uch, uy, ux, *scalars, last)
     update_izbuf = last.literal_value
@@ -171,8 +181,52 @@ def _channel_row8(
     return sig, codegen
 
 
+@intrinsic
+def _value_row8(
+    typingctx: Any,
+    izbuf: Any,
+    cbuf: Any,
+    uch: Any,
+    uy: Any,
+    ux: Any,
+    g1: Any, e1: Any, gx1: Any, d1: Any, lo1: Any, hi1: Any,
+    g2: Any, e2: Any, gx2: Any, d2: Any, lo2: Any, hi2: Any,
+    va: Any,
+    vb: Any,
+) -> Any:  # fmt: skip
+    """
+    A nearest channel's 8-lane row where each triangle has one value (a label's inside), and the row's 1/Z.
+
+    cbuf[uch, uy, ux + k] takes triangle a's value va where p1 beats the pixel's 1/Z, then b's vb where p2 beats the
+    better of the two (the first writer wins ties), and izbuf[uy, ux + k] max(old, p1, p2), as the one-value lane
+    loop of zbuffer_channels. izbuf (H, W) and cbuf (C, H, W) C-contiguous float32, uch, uy, ux uint64 (unchecked),
+    the rest float32.
+    """
+    scalars = (g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2, va, vb)
+    if not _typed_as_rows(((izbuf, 2), (cbuf, 3)), (uch, uy, ux), scalars):
+        return None
+    sig = types.none(izbuf, cbuf, uch, uy, ux, *scalars)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        row = _Row8(builder)
+        p1 = row.lane_p(*args[5:11])
+        p2 = row.lane_p(*args[11:17])
+        at_z = row.pointer(context, signature.args[0], args[0], [args[3], args[4]])
+        at_c = row.pointer(context, signature.args[1], args[1], [args[2], args[3], args[4]])
+        old = row.opaque(builder.load(at_z, align=4))
+        best = row.gt_select(p1, old, p1, old)
+        cur = row.gt_select(p1, old, row.splat(args[17]), row.opaque(builder.load(at_c, align=4)))
+        builder.store(row.gt_select(p2, best, row.splat(args[18]), cur), at_c, align=4)
+        builder.store(row.gt_select(p2, best, p2, best), at_z, align=4)
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
 #: ``row_max8(izbuf, uy, ux, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2)`` (kernels only; see _row_max8).
 row_max8: Callable[..., None] = _row_max8
 #: ``channel_row8(izbuf, cbuf, uch, uy, ux, <the 12 of row_max8>, qg1, qe1, qx1, qg2, qe2, qx2, last)`` (kernels
 #: only; see _channel_row8).
 channel_row8: Callable[..., None] = _channel_row8
+#: ``value_row8(izbuf, cbuf, uch, uy, ux, <the 12 of row_max8>, va, vb)`` (kernels only; see _value_row8).
+value_row8: Callable[..., None] = _value_row8

@@ -45,7 +45,8 @@ FAST_ROWS = 12
 #: channels (no nearest one): in row passes of a runtime lane count an IR channel had measured 0.88-0.91x the time of
 #: 16 lanes; as vectors, against those, IR 0.88-0.94x at #1 and 0.89x at #2, two linear channels 0.81-0.89x, and a
 #: single linear channel's rows with the cell's slopes loaded once (not per row) IR 0.94x at #1 and 0.84x at #2 again
-#: (one core busy). Sets with a nearest channel keep CELL_LANES (labels 0.92-0.96x on one thread, 1.03-1.08x on two).
+#: (one core busy). Sets with a nearest channel keep CELL_LANES (labels 0.92-0.96x on one thread, 1.03-1.08x on two),
+#: but a set of one nearest channel: its cells of one label draw narrow rows as vectors (see _block_channels).
 NARROW_LANES = 8
 
 
@@ -294,6 +295,21 @@ def _triangle_lanes(
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _cell_row(rows: np.ndarray, at: np.uint64) -> tuple[float, float, float, float, float, float, float, float]:
+    """A cell's row from _block_rows' array at offset at (row r, lane c: r * BLOCK + c): lo1, hi1, lo2, hi2, g1, e1, g2, e2."""
+    return (
+        rows[at],
+        rows[at + np.uint64(FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(2 * FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(3 * FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(4 * FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(5 * FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(6 * FAST_ROWS * BLOCK)],
+        rows[at + np.uint64(7 * FAST_ROWS * BLOCK)],
+    )
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _setup_lanes(
     u: np.ndarray,
     v: np.ndarray,
@@ -485,14 +501,7 @@ def _draw_block(
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
-            lo1 = rows[at + np.uint64(0 * FAST_ROWS * BLOCK)]
-            hi1 = rows[at + np.uint64(1 * FAST_ROWS * BLOCK)]
-            lo2 = rows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
-            hi2 = rows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
-            g1 = rows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
-            e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
-            g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
-            e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
+            lo1, hi1, lo2, hi2, g1, e1, g2, e2 = _cell_row(rows, at)
             if narrow:  # one 8-lane vector (see NARROW_LANES)
                 row_max8(izbuf, uy, np.uint64(xw), g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2)
                 continue

@@ -24,7 +24,7 @@ from numba import njit, prange
 from tmrp_ros.core.kernels._claim import claim_band
 from tmrp_ros.core.kernels._edges import BLOCK, _block_ranges, _finish_rows
 from tmrp_ros.core.kernels._jit import BORROWING
-from tmrp_ros.core.kernels._rows8 import channel_row8
+from tmrp_ros.core.kernels._rows8 import channel_row8, value_row8
 from tmrp_ros.core.kernels._select import _fmax, opaque, select
 from tmrp_ros.core.kernels.channel_stores import _divide_store
 from tmrp_ros.core.kernels.footprints import _band_footprints
@@ -37,6 +37,7 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     FAST_ROWS,
     _block_rows,
     _block_setup_ext,
+    _cell_row,
     _pick,
 )
 from tmrp_ros.core.kernels.zbuffer_cell import (
@@ -254,12 +255,17 @@ def _block_channels(
     without a nearest channel for a cell of at most NARROW_LANES columns, one 8-lane vector a row (channel_row8, the
     same values). A nearest channel (only with mixed, a constant where _draw_block_channels inlines this) takes the value of the vertex with
     the largest perspective-correct weight, _draw_z's pick in float64 lanes; where the cell's corners agree it takes
-    their one value without the weights. qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64
-    are scratch. The cells the block pass does not take go through _cell_linear.
+    their one value without the weights. A set of one nearest channel (labels) compares a cell's vertex values once,
+    not per row: a cell of one value a triangle draws its rows as the lane loop or, narrow, value_row8 (labels 0.67-0.71x
+    the time of the per-row test at #1 and #2, two threads, quiet and with one core busy; 0.72-0.79x on one); a narrow
+    cell that needs the weights near the right border (its window is clamped for 8 lanes) goes through _cell_linear.
+    qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64 are
+    scratch. The cells the block pass does not take go through _cell_linear.
     """
     width = izbuf.shape[1]
     n_ch = vals.shape[0]
-    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, not mixed)
+    one_nearest = mixed & (n_ch == 1)  # the set is one nearest channel (labels)
+    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, one_nearest | (not mixed))
     _block_rows(bs, n_rows, n, rows)
     _block_base(ext, bs, n)
     need_weights = False
@@ -291,6 +297,36 @@ def _block_channels(
         d2 = np.float32(fxw - bs[_TRI_B * BLOCK + c])
         ya = np.int64(bs[(_CELL + 1) * BLOCK + c])
         yb = np.int64(bs[(_CELL + 2) * BLOCK + c])
+        if one_nearest:  # its cell's vertex values compared once, not per row
+            v1a, v1b, v1c = qrows[c], qrows[BLOCK + c], qrows[2 * BLOCK + c]
+            v2a, v2b, v2c = qrows[3 * BLOCK + c], qrows[4 * BLOCK + c], qrows[5 * BLOCK + c]
+            if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):  # one value per triangle
+                for r in range(yb - ya + 1):
+                    uy = np.uint64(ya - y0 + r)
+                    at = np.uint64(r * BLOCK) + np.uint64(c)
+                    lo1, hi1, lo2, hi2, g1, e1, g2, e2 = _cell_row(rows, at)
+                    if kind == 3.0:
+                        value_row8(
+                            izbuf, cbuf, np.uint64(0), uy, np.uint64(xw), g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2,
+                            lo2, hi2, v1a, v2a,
+                        )  # fmt: skip
+                        continue
+                    for k in range(CELL_LANES):
+                        fk = np.float32(np.int32(k))
+                        p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+                        p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
+                        ux = np.uint64(xw + k)
+                        old = opaque(izbuf[uy, ux])
+                        best = _fmax(old, p1)
+                        cur = select(p1 > old, v1a, opaque(cbuf[0, uy, ux]))
+                        cbuf[0, uy, ux] = select(p2 > best, v2a, cur)
+                        izbuf[uy, ux] = _fmax(best, p2)
+                continue
+            if (kind == 3.0) & (xw > width - CELL_LANES):  # a window for 8 lanes, not for the weights' 16
+                _cell_linear(
+                    u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf
+                )
+                continue
         if narrow & (n_ch == 1):  # one linear channel (IR): its per-cell slopes loaded once, not per row
             qx1 = qrows[np.uint64(4 * FAST_ROWS * BLOCK) + np.uint64(c)]
             qx2 = qrows[np.uint64((4 * FAST_ROWS + 1) * BLOCK) + np.uint64(c)]
@@ -311,14 +347,7 @@ def _block_channels(
         for r in range(yb - ya + 1):
             uy = np.uint64(ya - y0 + r)
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index fix-ups
-            lo1 = rows[at]
-            hi1 = rows[at + np.uint64(FAST_ROWS * BLOCK)]
-            lo2 = rows[at + np.uint64(2 * FAST_ROWS * BLOCK)]
-            hi2 = rows[at + np.uint64(3 * FAST_ROWS * BLOCK)]
-            g1 = rows[at + np.uint64(4 * FAST_ROWS * BLOCK)]
-            e1 = rows[at + np.uint64(5 * FAST_ROWS * BLOCK)]
-            g2 = rows[at + np.uint64(6 * FAST_ROWS * BLOCK)]
-            e2 = rows[at + np.uint64(7 * FAST_ROWS * BLOCK)]
+            lo1, hi1, lo2, hi2, g1, e1, g2, e2 = _cell_row(rows, at)
             for ch in range(n_ch):
                 uch = np.uint64(ch)
                 if mixed and nearest[ch]:

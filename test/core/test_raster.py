@@ -162,14 +162,15 @@ def test_one_linear_channel_equals_the_per_triangle_channel_path(seed: int, pitc
 @pytest.mark.parametrize('pitch', [2.0, 3.0, 6.0])
 @pytest.mark.parametrize('ratio', [0.05, np.inf])
 @pytest.mark.parametrize('size', [(40, 64), (24, 21)])
-@pytest.mark.parametrize('flat', [False, True])
+@pytest.mark.parametrize(('flat', 'patch_cols'), [(False, 3), (True, 3), (False, 10**6)])
 def test_one_nearest_channel_equals_the_per_triangle_channel_path(
-    seed: int, pitch: float, ratio: float, size: tuple[int, int], flat: bool
+    seed: int, pitch: float, ratio: float, size: tuple[int, int], flat: bool, patch_cols: int
 ) -> None:
     """
     One nearest channel (labels) takes its own rows: a cell of one value a triangle in 8-lane vectors where it is
     narrow, the vertex weights elsewhere, and a narrow cell with weights at the right border cell by cell. flat: every
     vertex at one depth, so that folded cells tie with their neighbours (the first writer keeps its label).
+    patch_cols: patches as wide as the mesh, so that whole blocks of cells are one label (the depth-only set-up).
     """
     rng = np.random.default_rng(300 + seed)
     u, v, z = _tied_mesh(rng, size, pitch, ratio)
@@ -177,8 +178,8 @@ def test_one_nearest_channel_equals_the_per_triangle_channel_path(
         z[:] = 1.0
     hs, ws = u.shape
     jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
-    labels = ((ii // 3 + jj // 4) % 3 * 5.0).astype(np.float32)  # patches of one value, borders between
-    labels[rng.random((hs, ws)) < 0.05] = 11.0  # lone vertices: cells whose triangles differ on one corner
+    labels = ((ii // patch_cols + jj // 4) % 3 * 5.0).astype(np.float32)  # patches of one value, borders between
+    labels[rng.random((hs, ws)) < (0.05 if patch_cols == 3 else 0.002)] = 11.0  # lone vertices: cells of two labels
     vals = labels[None]
     nearest = np.ones(1, np.bool_)
     want_depth, want = _with_channels(zbuffer.raster_zbuffer, u, v, z, vals, nearest, size, ratio)

@@ -36,6 +36,7 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     BLOCK_SCRATCH_ROWS,
     FAST_ROWS,
     _block_rows,
+    _block_setup,
     _block_setup_ext,
     _cell_row,
     _pick,
@@ -113,6 +114,19 @@ def _block_qvalues(ext: np.ndarray, n: int, qrows: np.ndarray) -> bool:
         qrows[4 * BLOCK + c] = np.float32(vb)
         qrows[5 * BLOCK + c] = np.float32(vc)
     return differ
+
+
+@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
+def _block_one_value(ext: np.ndarray, n: int, qrows: np.ndarray) -> bool:
+    """A nearest channel: whether every lane's four corners agree; each lane's first one into qrows 0..5 (as _block_qvalues)."""
+    one = True
+    for c in range(n):
+        v0 = ext[_Q * BLOCK + c]
+        one &= (v0 == ext[(_Q + 1) * BLOCK + c]) & (v0 == ext[(_Q + 2) * BLOCK + c]) & (v0 == ext[(_Q + 3) * BLOCK + c])
+        value = np.float32(v0)
+        for k in range(6):
+            qrows[k * BLOCK + c] = value
+    return one
 
 
 @njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
@@ -257,28 +271,37 @@ def _block_channels(
     the largest perspective-correct weight, _draw_z's pick in float64 lanes; where the cell's corners agree it takes
     their one value without the weights. A set of one nearest channel (labels) compares a cell's vertex values once,
     not per row: a cell of one value a triangle draws its rows as the lane loop or, narrow, value_row8 (labels 0.67-0.71x
-    the time of the per-row test at #1 and #2, two threads, quiet and with one core busy; 0.72-0.79x on one); a narrow
-    cell that needs the weights near the right border (its window is clamped for 8 lanes) goes through _cell_linear.
-    qrows (C * _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64 are
-    scratch. The cells the block pass does not take go through _cell_linear.
+    the time of the per-row test, #1 and #2); a narrow cell needing the weights near the right border (its window is
+    clamped for 8 lanes) goes through _cell_linear, and a block of one label takes the depth-only set-up. qrows (C *
+    _QROWS * BLOCK,) float32, wrows (6 * FAST_ROWS * BLOCK,) and ext (_EXT_ROWS * BLOCK,) float64 are scratch.
     """
     width = izbuf.shape[1]
     n_ch = vals.shape[0]
     one_nearest = mixed & (n_ch == 1)  # the set is one nearest channel (labels)
-    n_rows = _block_setup_ext(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, one_nearest | (not mixed))
-    _block_rows(bs, n_rows, n, rows)
-    _block_base(ext, bs, n)
-    need_weights = False
-    for ch in range(n_ch):
-        _block_corners(ext, vals, ch, j, i0, n)
-        chan_rows = qrows[ch * _QROWS * BLOCK : (ch + 1) * _QROWS * BLOCK]
-        if mixed and nearest[ch]:
-            need_weights |= _block_qvalues(ext, n, chan_rows)
-        else:
-            _block_qplanes(ext, n)
-            _block_qrows(ext, n_rows, n, chan_rows)
-    if need_weights:
-        _block_wrows(ext, n_rows, n, wrows)
+    one_label = False
+    if one_nearest:
+        _block_corners(ext, vals, 0, j, i0, n)
+        one_label = _block_one_value(ext, n, qrows)
+    if one_label:  # every cell of the block one label: the depth-only set-up, without the vertex weights
+        n_rows = _block_setup(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs)
+        _block_rows(bs, n_rows, n, rows)
+    else:
+        n_rows = _block_setup_ext(
+            u, v, z, j, i0, n, y0, y1, discontinuity_ratio, width, bs, ext, one_nearest | (not mixed)
+        )
+        _block_rows(bs, n_rows, n, rows)
+        _block_base(ext, bs, n)
+        need_weights = False
+        for ch in range(n_ch):
+            _block_corners(ext, vals, ch, j, i0, n)
+            chan_rows = qrows[ch * _QROWS * BLOCK : (ch + 1) * _QROWS * BLOCK]
+            if mixed and nearest[ch]:
+                need_weights |= _block_qvalues(ext, n, chan_rows)
+            else:
+                _block_qplanes(ext, n)
+                _block_qrows(ext, n_rows, n, chan_rows)
+        if need_weights:
+            _block_wrows(ext, n_rows, n, wrows)
     for c in range(n):
         kind = bs[_CELL * BLOCK + c]
         if kind == 0.0:

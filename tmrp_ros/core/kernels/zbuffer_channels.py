@@ -67,6 +67,37 @@ from tmrp_ros.core.kernels.zbuffer_cell import (
 
 
 @njit(cache=True, nogil=True, inline='always')
+def _value_lanes(
+    izbuf: np.ndarray,
+    cbuf: np.ndarray,
+    uch: np.uint64,
+    uy: np.uint64,
+    xw: int,
+    g1: float, e1: float, gx1: float, d1: float, lo1: float, hi1: float,
+    g2: float, e2: float, gx2: float, d2: float, lo2: float, hi2: float,
+    v1: float,
+    v2: float,
+    last: bool,
+) -> None:  # fmt: skip
+    """
+    A cell row of a nearest channel, one value per triangle (v1, v2), in CELL_LANES lanes: kept where 1/Z wins.
+
+    Whichever vertex weighs most, the pick is the triangle's one value. With last the row's 1/Z is updated too
+    (a select: the loop stays vectorized; a constant True folds it away).
+    """
+    for k in range(CELL_LANES):
+        fk = np.float32(np.int32(k))  # int32: see the kernels package
+        p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
+        p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
+        ux = np.uint64(xw + k)
+        old = opaque(izbuf[uy, ux])  # opaque: plain stores, see _select
+        best = _fmax(old, p1)
+        cur = select(p1 > old, v1, opaque(cbuf[uch, uy, ux]))
+        cbuf[uch, uy, ux] = select(p2 > best, v2, cur)
+        izbuf[uy, ux] = select(last, _fmax(best, p2), old)
+
+
+@njit(cache=True, nogil=True, inline='always')
 def _block_channels(
     u: np.ndarray,
     v: np.ndarray,
@@ -167,16 +198,10 @@ def _block_channels(
                             lo2, hi2, v1a, v2a,
                         )  # fmt: skip
                         continue
-                    for k in range(CELL_LANES):
-                        fk = np.float32(np.int32(k))
-                        p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
-                        p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
-                        ux = np.uint64(xw + k)
-                        old = opaque(izbuf[uy, ux])
-                        best = _fmax(old, p1)
-                        cur = select(p1 > old, v1a, opaque(cbuf[0, uy, ux]))
-                        cbuf[0, uy, ux] = select(p2 > best, v2a, cur)
-                        izbuf[uy, ux] = _fmax(best, p2)
+                    _value_lanes(
+                        izbuf, cbuf, np.uint64(0), uy, xw, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2,
+                        v1a, v2a, True,
+                    )  # fmt: skip
                 continue
             if (kind == 3.0) & (xw > width - CELL_LANES):  # a window for 8 lanes, not for the weights' 16
                 _cell_linear(
@@ -214,17 +239,10 @@ def _block_channels(
                     v2b = qrows[qv + np.uint64(4 * BLOCK)]
                     v2c = qrows[qv + np.uint64(5 * BLOCK)]
                     if (v1a == v1b) & (v1a == v1c) & (v2a == v2b) & (v2a == v2c):
-                        # one value per triangle (a label's inside): whichever vertex weighs most, the pick is it
-                        for k in range(CELL_LANES):
-                            fk = np.float32(np.int32(k))  # int32: see the kernels package
-                            p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
-                            p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
-                            ux = np.uint64(xw + k)
-                            old = opaque(izbuf[uy, ux])  # opaque: plain stores, see _select
-                            best = _fmax(old, p1)
-                            cur = select(p1 > old, v1a, opaque(cbuf[uch, uy, ux]))
-                            cbuf[uch, uy, ux] = select(p2 > best, v2a, cur)
-                            izbuf[uy, ux] = select(last, _fmax(best, p2), old)
+                        _value_lanes(  # one value per triangle (a label's inside)
+                            izbuf, cbuf, uch, uy, xw, g1, e1, gx1, d1, lo1, hi1, g2, e2, gx2, d2, lo2, hi2,
+                            v1a, v2a, last,
+                        )  # fmt: skip
                         continue
                     # each triangle's weights' x terms and vertex factors (_draw_z's pa, pb, pc)
                     wx1a, wx1b, wx1c = ext[10 * BLOCK + c], ext[11 * BLOCK + c], ext[12 * BLOCK + c]

@@ -30,7 +30,9 @@ def test_frame_times_at_a_rate_starts_the_frames_a_period_apart() -> None:
     reg = Registration(source, target, t, 'splat')
     depth = [render_frame(source).depth_mm]
     frame_times(reg, depth, 2)  # compiled and warm
-    period = 0.04
+    period = (
+        0.25  # long against a tiny frame (about 1 ms) even on a loaded machine: the test is of the pacing, not speed
+    )
     t0 = time.perf_counter()
     wall = frame_times(reg, depth, 4, period_s=period)
     elapsed = time.perf_counter() - t0

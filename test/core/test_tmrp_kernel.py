@@ -111,6 +111,18 @@ def test_kernel_equals_contribution_lists(mode: int, seed: int) -> None:
     np.testing.assert_array_equal(np.isnan(out), np.isnan(want))
     np.testing.assert_allclose(out, want, rtol=1e-9, atol=1e-9)
     np.testing.assert_array_equal(best, want_best)
+    # one thread takes every tile in turn (512 and 188 columns, 32 and 26 rows) in the state the tile before and a
+    # frame before (another mesh, the other filter) left behind: nothing of theirs may reach this frame's output
+    one = TmrpScratch(2, 1)
+    other_u, other_v, other_vals = _folded_mesh(seed + 10)
+    one.run(
+        other_u, other_v, other_vals, _edges.FILTER_MAX if mode == _edges.FILTER_MIN else mode, out.copy(), best.copy()
+    )
+    again = np.empty((2, height, width))
+    again_best = np.empty((height, width), np.int32)
+    one.run(u, v, vals, mode, again, again_best)
+    np.testing.assert_array_equal(again, out)
+    np.testing.assert_array_equal(again_best, best)
     # the fold makes the filter matter on many pixels (those the kernel re-does exactly), so its shortcut is tested
     assert np.isfinite(want[0]).sum() > 20_000
     if mode != _edges.FILTER_NONE:

@@ -185,6 +185,7 @@ def _annotate(data: str, symbols: dict[int, tuple[int, str]], part: str, lines: 
 
 def main(argv: list[str] | None = None) -> int:
     """Profile one method and print perf's report by function."""
+    keep_jit_objects()  # before anything can load a kernel
     from tmrp_ros.bench.core import EXPERIMENTS, METHODS, _positive_float, _positive_int
 
     parser = ArgumentParser(
@@ -203,7 +204,6 @@ def main(argv: list[str] | None = None) -> int:
     for tool in ('perf',) + (('objdump',) if args.annotate else ()):
         if shutil.which(tool) is None:
             parser.error(f'{tool} is not installed (linux-tools / binutils)')
-    keep_jit_objects()
     import numba
 
     if args.threads is not None:

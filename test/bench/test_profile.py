@@ -4,10 +4,13 @@
 
 from __future__ import annotations
 
+import platform
 import subprocess
 import sys
 
-from tmrp_ros.bench.profile import readable
+import pytest
+
+from tmrp_ros.bench.profile import main, readable
 
 # A fresh interpreter: the hook must be in place before numba compiles anything.
 _PLACED = """
@@ -48,3 +51,16 @@ def test_readable_names() -> None:
         '<dynamic>.__numba_parfor_gufunc_0x7f63cf259ed0'
     )
     assert readable('__memset_avx2_unaligned_erms') == '__memset_avx2_unaligned_erms'
+
+
+def test_annotate_refuses_another_architecture_in_one_line(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(platform, 'machine', lambda: 'aarch64')
+    with pytest.raises(SystemExit) as exc:
+        main(['--annotate', '_block_setup'])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert 'x86-64' in err
+    assert 'aarch64' in err
+    assert 'Traceback' not in err

@@ -23,6 +23,7 @@ import argparse
 import collections
 import ctypes
 import os
+import platform
 import shutil
 import struct
 import subprocess
@@ -201,6 +202,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument('--top', type=_positive_int, default=20, help='functions to print')
     parser.add_argument('--annotate', metavar='NAME', help='also the hottest instructions of this function')
     args = parser.parse_args(argv)
+    if args.annotate and platform.machine().lower() not in ('x86_64', 'amd64'):
+        parser.error(f'--annotate disassembles x86-64 code only, not {platform.machine()}')
     for tool in ('perf',) + (('objdump',) if args.annotate else ()):
         if shutil.which(tool) is None:
             parser.error(f'{tool} is not installed (linux-tools / binutils)')

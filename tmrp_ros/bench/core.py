@@ -70,13 +70,14 @@ def _setup(experiment: str) -> tuple[Any, Any, Any, Any]:
     return source, target, t, None
 
 
-def _registration(experiment: str, method: str) -> Any:
+def _registration(experiment: str, method: str, **options: Any) -> Any:
+    """The experiment's Registration with method and options (the real calibration for k4a)."""
     from tmrp_ros.core import Registration
 
     source, target, t, cal = _setup(experiment)
     if cal is not None:
-        return cal.registration(method)
-    return Registration(source, target, t, method)  # type: ignore[arg-type]
+        return cal.registration(method, **options)
+    return Registration(source, target, t, method, **options)  # type: ignore[arg-type]
 
 
 def _rss_mib() -> float:

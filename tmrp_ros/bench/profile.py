@@ -126,21 +126,16 @@ def readable(name: str) -> str:
     return '.'.join(parts) or name
 
 
-def _frames(method: str, experiment: str, channels: list[str]) -> Any:
-    """A callable registering the next of four frames of the synthetic scene (channels from the scene)."""
+def _frames(method: str, experiment: str, channels: list[str]) -> tuple[Any, list[int]]:
+    """(step, count): step registers the next of four frames of the synthetic scene; count[0] counts the calls."""
     import numpy as np
 
-    from tmrp_ros.bench.core import _setup
-    from tmrp_ros.core import Registration
+    from tmrp_ros.bench.core import _registration
     from tmrp_ros.core.synthetic import render_frame
 
-    source, target, t, cal = _setup(experiment)
     interpolation = {name: 'nearest' if name == 'labels' else 'linear' for name in channels}
-    if cal is not None:
-        reg = cal.registration(method, channel_interpolation=interpolation)
-    else:
-        reg = Registration(source, target, t, method, channel_interpolation=interpolation)  # type: ignore[arg-type]
-    frames = [render_frame(source, t=0.25 * k) for k in range(4)]
+    reg = _registration(experiment, method, channel_interpolation=interpolation)
+    frames = [render_frame(reg.source, t=0.25 * k) for k in range(4)]
     inputs = [(f.depth_mm, {name: np.ascontiguousarray(getattr(f, name)) for name in channels}) for f in frames]
     count = [0]
 

@@ -138,6 +138,10 @@ def test_play_into_the_node_equals_offline_registration(
         'diagnostics_period:=0.2',
         '-p',
         f'image_transport:={transport}',
+        # reliable (play offers the bag's reliable QoS): under load best effort may lose a message, and this test is
+        # about what the node makes of each frame, not about the transport
+        '-p',
+        'input_qos:=reliable',
     ]
     depth_topic = '/cam/depth/image_rect' + ('/compressedDepth' if transport == 'compressed' else '')
     with ros_process('tmrp_ros.ros.node', node_args, env=ros_env, log=tmp_path / 'node.log'):

@@ -64,3 +64,37 @@ def test_annotate_refuses_another_architecture_in_one_line(
     assert 'x86-64' in err
     assert 'aarch64' in err
     assert 'Traceback' not in err
+
+
+def _can_record() -> bool:
+    import os
+    import shutil
+
+    if shutil.which('perf') is None:
+        return False
+    try:
+        with open('/proc/sys/kernel/perf_event_paranoid') as fh:
+            paranoid = int(fh.read())
+    except OSError:
+        return False
+    return os.geteuid() == 0 or paranoid <= 2
+
+
+@pytest.mark.skipif(not _can_record(), reason='perf is not installed or may not record this process')
+def test_profiles_with_the_wait_policy_of_the_executables() -> None:
+    """OpenMP threads wait passively as in the node and the bench (libgomp's default spins: 4 % of a #2 profile)."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != 'OMP_WAIT_POLICY'}
+    result = subprocess.run(
+        [sys.executable, '-m', 'tmrp_ros.bench.profile', '--method', 'splat', '--seconds', '0.5', '--top', '3'],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+        env=env,
+    )
+    assert result.returncode == 0, result.stderr[-2000:]
+    head = result.stdout.splitlines()[0]
+    assert 'OMP_WAIT_POLICY PASSIVE' in head, head
+    assert 'frames in' in head

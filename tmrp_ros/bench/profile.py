@@ -14,7 +14,9 @@ instructions of the largest function whose name holds NAME (x86-64, objdump).
     python -m tmrp_ros.bench.profile --method zbuffer --channels ir --experiment 1 --threads 1
 
 Needs ``perf`` (linux-tools) and permission to record this process (root, or kernel.perf_event_paranoid <= 2).
-Timings here are a sampling profile's, not the bench's: the bench measures, this explains.
+Timings here are a sampling profile's, not the bench's: the bench measures, this explains. numba's OpenMP threads
+wait passively, as in the node and the bench (:func:`tmrp_ros.process.threads.configure_threading`): with libgomp's
+default they spin between parallel regions, and at #2 on two threads that spinning was 4 % of the profile.
 """
 
 from __future__ import annotations
@@ -202,6 +204,9 @@ def main(argv: list[str] | None = None) -> int:
     for tool in ('perf',) + (('objdump',) if args.annotate else ()):
         if shutil.which(tool) is None:
             parser.error(f'{tool} is not installed (linux-tools / binutils)')
+    from tmrp_ros.process.threads import configure_threading
+
+    threading_line = configure_threading()  # as every executable: passive OpenMP threads (libgomp spins otherwise)
     import numba
 
     if args.threads is not None:
@@ -230,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         f'{args.method} at {args.experiment}, channels {",".join(args.channels) or "none"}, '
         f'{numba.get_num_threads()} threads: {frames} frames in {elapsed:.1f} s '
         f'({1000.0 * elapsed / max(frames, 1):.2f} ms a frame under the profiler); {len(symbols)} numba functions mapped'
+        f'; {threading_line}'
     )
     report = subprocess.run(
         ['perf', 'report', '-i', data, '--no-children', '--sort', 'sym', '--stdio'],

@@ -4,7 +4,9 @@
 
 from __future__ import annotations
 
+import os
 import platform
+import shutil
 import subprocess
 import sys
 
@@ -67,9 +69,6 @@ def test_annotate_refuses_another_architecture_in_one_line(
 
 
 def _can_record() -> bool:
-    import os
-    import shutil
-
     if shutil.which('perf') is None:
         return False
     try:
@@ -83,8 +82,6 @@ def _can_record() -> bool:
 @pytest.mark.skipif(not _can_record(), reason='perf is not installed or may not record this process')
 def test_profiles_with_the_wait_policy_of_the_executables() -> None:
     """OpenMP threads wait passively as in the node and the bench (libgomp's default spins: 4 % of a #2 profile)."""
-    import os
-
     env = {k: v for k, v in os.environ.items() if k != 'OMP_WAIT_POLICY'}
     result = subprocess.run(
         [sys.executable, '-m', 'tmrp_ros.bench.profile', '--method', 'splat', '--seconds', '0.5', '--top', '3'],

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tmrp_ros.bag import BagError, info, main, register_bag
-from tmrp_ros.bag.register import SQLITE_PAGE_SIZE, _tune_sqlite
+from tmrp_ros.bag.storage import SQLITE_PAGE_SIZE
 from tmrp_ros.core import Registration, synthetic
 from tmrp_ros.ros import msgconv
 from tmrp_ros.ros.launching import config_path
@@ -73,22 +73,6 @@ def test_offline_registration_equals_the_core(tmp_path: Path, storage: str) -> N
             assert db.execute('PRAGMA integrity_check').fetchone() == ('ok',)
         finally:
             db.close()
-
-
-def test_sqlite_outputs_are_written_as_rosbag2_writes_them(tmp_path: Path) -> None:
-    """The sqlite3 writer gets rosbag2's default writing pragmas (no journal file, no fsync) and large pages."""
-    from rosbags.rosbag2 import StoragePlugin, Writer
-
-    writer = Writer(tmp_path / 'out', version=9, storage_plugin=StoragePlugin.SQLITE3)
-    writer.open()
-    try:
-        _tune_sqlite(writer)
-        conn = writer.storage.conn  # type: ignore[union-attr]
-        assert conn.execute('PRAGMA journal_mode').fetchone() == ('memory',)
-        assert conn.execute('PRAGMA synchronous').fetchone() == (0,)
-        assert conn.execute('PRAGMA page_size').fetchone() == (SQLITE_PAGE_SIZE,)
-    finally:
-        writer.close()
 
 
 def test_info_finds_the_depth_pair(tmp_path: Path) -> None:

@@ -14,7 +14,6 @@ import collections
 import dataclasses
 import os
 import shutil
-import sqlite3
 import sys
 import time
 import types
@@ -23,6 +22,7 @@ from typing import TYPE_CHECKING, Any
 from tmrp_ros.bag import messages as bagmsg
 from tmrp_ros.bag import realsense as rsbag
 from tmrp_ros.bag.reader import COMPRESSED, IMAGE, INFO, BagError, UsageError, _info_view, _open_reader, _stamp_ns
+from tmrp_ros.bag.storage import image_parts, prepare_writer, write_parts
 from tmrp_ros.bag.topics import Topics, pick_topics
 from tmrp_ros.bag.workers import Registrar, Sink
 from tmrp_ros.core import CameraModel, TmrpError
@@ -208,7 +208,7 @@ def register_bag(
             try:
                 writer = sink.call(lambda: Writer(tmp, version=9, storage_plugin=plugin))
                 sink.call(writer.open)
-                sink.call(lambda: _tune_sqlite(writer))
+                sink.call(lambda: prepare_writer(writer))
 
                 def add(topic: str, msgtype: str, qos: Any = ()) -> Any:
                     return sink.call(
@@ -331,12 +331,15 @@ def _run(
 
         def write_frame() -> None:
             out_arr = msgconv.convert_depth(result.depth, settings.values['output_encoding'])
-            writer.write(out.depth, log_time, _depth_message(ts, hdr, out_arr, out.compressed))
+            if out.compressed is None:
+                write_parts(writer, out.depth, log_time, image_parts(ts, hdr, out_arr))
+            else:
+                writer.write(out.depth, log_time, _compressed_message(ts, hdr, out_arr, out.compressed))
             writer.write(out.info, log_time, ts.serialize_cdr(dataclasses.replace(info, header=hdr), INFO))
             for name, arr in result.channels.items():
                 enc = encodings[name]
-                img = bagmsg.image(ts, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
-                writer.write(out.channels[name], log_time, ts.serialize_cdr(img, IMAGE))
+                img = image_parts(ts, hdr, arr, enc if enc in msgconv.ENCODINGS else None)
+                write_parts(writer, out.channels[name], log_time, img)
             if rgb is not None:
                 builder = clouds.get(target)
                 if builder is None:
@@ -470,31 +473,6 @@ def _run(
     bar.update(hi or reader.end_time, summary.frames_out, final=True)
 
 
-#: SQLite page size of the sqlite3 bags written (its largest): a 7.4 MB image is a chain of 113 overflow pages, not
-#: 1,800 of the default 4 KiB, which measured 5.5 -> 4.3 ms per 2560x1440 image written. Any SQLite reads the file.
-SQLITE_PAGE_SIZE = 65536
-#: rosbag2's own default writing pragmas (its sqlite3 plugin's README: "optimized for performance"): no rollback
-#: journal on disk, no fsync. The one transaction's commit otherwise synced the whole bag (about 440 MB for 60
-#: frames at #1) and the journal before it: 12.8 -> 9.7-10.3 ms a frame here. An interrupted run still leaves no
-#: output (the staging folder is renamed at the end); like `ros2 bag record`, a power cut right after a run can.
-SQLITE_WRITE_PRAGMAS = ('journal_mode=MEMORY', 'synchronous=OFF')
-
-
-def _tune_sqlite(writer: Any) -> None:
-    """
-    A freshly opened sqlite3 bag (nothing written yet): SQLITE_PAGE_SIZE pages and SQLITE_WRITE_PRAGMAS.
-
-    Other storages: nothing.
-    """
-    conn = getattr(getattr(writer, 'storage', None), 'conn', None)
-    if not isinstance(conn, sqlite3.Connection):
-        return
-    conn.execute(f'PRAGMA page_size={SQLITE_PAGE_SIZE}')
-    conn.execute('VACUUM')  # the schema is already there: VACUUM rewrites the (empty) file with the new page size
-    for pragma in SQLITE_WRITE_PRAGMAS:
-        conn.execute(f'PRAGMA {pragma}')
-
-
 def _target_info(ts: Any, rgb_msg: Any, target: CameraModel, calibration: str) -> Any:
     """The published camera_info: the RGB one as registered (msgconv.target_camera_info), or the target model's."""
     if rgb_msg is None:
@@ -518,9 +496,7 @@ class _Outputs:
     units_m: float | None
 
 
-def _depth_message(ts: Any, hdr: Any, depth: Any, compressed: CompressedDepthConfig | None) -> Any:
-    if compressed is None:
-        return ts.serialize_cdr(bagmsg.image(ts, hdr, depth), IMAGE)
+def _compressed_message(ts: Any, hdr: Any, depth: Any, compressed: CompressedDepthConfig) -> Any:
     import numpy as np
 
     fmt, data = encode_compressed_depth(depth, compressed)

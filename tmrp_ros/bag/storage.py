@@ -8,7 +8,7 @@ made by rosbags from the message with empty data and its length patched, and the
 sqlite3 output (:func:`prepare_writer`) then stores the two straight into SQLite's pages through an incremental blob
 (a row inserted with ``zeroblob(n)``, then :meth:`sqlite3.Blob.write`). rosbags' own path builds the message in a
 zeroed ``bytearray``, fills it, and Python's sqlite3 binds it as a transient blob that SQLite copies again: for a
-7.4 MB depth image (#1) that path took 5.6-5.8 ms of one core a frame and this one 3.6-3.7 ms, the same bytes
+7.4 MB depth image (#1) that path took 5.9-6.5 ms of one core a frame and this one 3.7-3.9 ms, the same bytes
 (measured on our 2-core machine). Other storages (mcap) get the parts joined: one copy. The stored bytes are what
 ``serialize_cdr`` gives (tested).
 """

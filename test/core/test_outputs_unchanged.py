@@ -9,7 +9,11 @@ restructure (commit 1ab2328), for the bench scene #1 (320x288 -> 2560x1440, dist
 with no channel, IR, and IR + nearest labels (zbuffer without edge completion: the mesh). A change of any kernel's arithmetic or order fails it.
 The zbuffer's linear channels were re-recorded when they moved to float32 c/Z planes (each within 2.2e-7 relative of
 the float64 evaluation before; a uint16 IR image differs in at most 25 of 3.7 M pixels, by 1); their depth and
-labels kept their digests.
+labels kept their digests. All zbuffer outputs were re-recorded when its triangle set-up moved to float32
+(kernels.setup32): against the float64 set-up, at #1 with the guard 204 of 3.7 M depth pixels differ in mm (all but
+one by 1 mm; one pixel at a silhouette, where a triangle's depth range lies at the guard's ratio within float32
+rounding, changed surface), float32 metres by at most 10 ulp, IR in 39 pixels, labels in 1-5; no pixel's coverage
+changed but that one.
 """
 
 from __future__ import annotations

@@ -16,10 +16,16 @@ from tmrp_ros.core.kernels import channel_stores, footprints, zbuffer, zbuffer_c
 from tmrp_ros.core.tmrp import band_rows_for
 
 
+def _float32(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The vertices as the kernels take them: rounded to float32 (the backend's round_vertices)."""
+    return tuple(np.asarray(a, np.float32) for a in arrays)
+
+
 def _zbuffer(
     u: np.ndarray, v: np.ndarray, z: np.ndarray, size: tuple[int, int], n_ch: int, ratio: float = 0.05
 ) -> np.ndarray:
-    """The kernel's float32 metres, depth only (n_ch = 0: the cell pass) or with n_ch channels (per-triangle path)."""
+    """The kernel's float32 metres, depth only (n_ch = 0: the block pass) or with n_ch channels (per-triangle path)."""
+    u, v, z = _float32(u, v, z)
     height, width = size
     hs, ws = u.shape
     vals = np.ones((n_ch, hs, ws), np.float32)
@@ -69,6 +75,7 @@ def _with_channels(
     kernel: object, u: np.ndarray, v: np.ndarray, z: np.ndarray, vals: np.ndarray, nearest: np.ndarray,
     size: tuple[int, int], ratio: float,
 ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    u, v, z = _float32(u, v, z)
     height, width = size
     band_rows, threads = band_rows_for(height)
     band_izbuf = np.full((threads, band_rows, width), np.nan, np.float32)
@@ -215,6 +222,7 @@ def test_channels_are_stored_in_their_dtypes_as_the_float_planes_convert(ratio: 
                       [channel_stores.OUT_UINT8, 0], [channel_stores.OUT_UINT8, 1]])  # fmt: skip
     out_u16 = np.full((2, height, width), 7, np.uint16)
     out_u8 = np.full((2, height, width), 7, np.uint8)
+    u, v, z = _float32(u, v, z)
     zbuffer_channels.raster_zbuffer_channels(
         u, v, z, vals, nearest, ratio, band_rows, threads, np.zeros((threads, band_rows, width), np.float32),
         np.empty((threads, 4, band_rows, width), np.float32), slots, np.empty((0, 0, 0), np.float32), out_u16,
@@ -301,11 +309,14 @@ def test_vertices_are_the_target_projection_of_the_source_points(model: str) -> 
 @pytest.mark.parametrize('slope', [0.01, 0.05, 0.2])
 def test_float32_steps_keep_a_plane_to_float32_rounding(pitch: float, slope: float) -> None:
     """
-    Every pixel of a plane (1/Z affine in the image) within 1.5 float32 ulp of its exact depth, on both paths.
+    Every pixel of a plane (1/Z affine in the image) within 2.5 float32 ulp of its exact depth, 1.5 for 99 %, on both paths.
 
     1/Z runs from 0.1 (past the right edge) up to about 0.1 + 92 * slope (bottom left), so a triangle's 1/Z step
-    ranges from gentle to many times its value (steep, see STEEP_RATIO). A float64 plane per pixel rounds to 1.3 ulp here; a plain float32 step
-    from each row's first column reaches 2-2.9 ulp and fails.
+    ranges from gentle to many times its value (steep, see STEEP_RATIO). The kernels take float32 vertices
+    (kernels.setup32): a vertex's depth and its reciprocal are each rounded to float32, up to an ulp between them,
+    and the float32 plane from them adds its rounding; measured: at most 1.8-2.1 ulp, 99 % within 1.3-1.5, 0.4 on
+    average. (With float64 vertices and planes: at most 1.3 ulp; float32 planes taken at the image origin reached
+    3.9, a plain float32 step from each row's first column 2-2.9.)
     """
     rng = np.random.default_rng(7)
     height, width = 40, 64
@@ -313,6 +324,8 @@ def test_float32_steps_keep_a_plane_to_float32_rounding(pitch: float, slope: flo
     jj, ii = np.mgrid[0:hs, 0:ws].astype(np.float64)
     u = (ii - 1.0 + rng.uniform(-0.2, 0.2, (hs, ws))) * pitch  # jittered, never folded
     v = (jj - 1.0 + rng.uniform(-0.2, 0.2, (hs, ws))) * pitch
+    # the kernels draw float32 vertices: on the plane themselves, so that the test measures the arithmetic only
+    u, v = (a.astype(np.float32).astype(np.float64) for a in (u, v))
 
     def inv_z(x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return 0.1 + slope * (width + 16.0 - x) + 0.3 * slope * y  # positive over the overhang too
@@ -323,7 +336,10 @@ def test_float32_steps_keep_a_plane_to_float32_rounding(pitch: float, slope: flo
     for n_ch in (0, 1):
         out = _zbuffer(u, v, 1.0 / inv_z(u, v), (height, width), n_ch, ratio=np.inf)
         assert np.isfinite(out).all()
-        assert np.max(np.abs(out - truth) / ulp) <= 1.5
+        err_ulp = np.abs(out - truth) / ulp
+        assert err_ulp.max() <= 2.5
+        assert np.percentile(err_ulp, 99) <= 1.5
+        assert err_ulp.mean() <= 0.5
 
 
 @pytest.mark.parametrize(('source', 'target'), [((160, 144), (640, 360)), ((16, 12), (640, 360))])

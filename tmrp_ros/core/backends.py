@@ -141,6 +141,8 @@ class MeshBackend(Backend):
         self.u = np.empty((hs, ws))
         self.v = np.empty((hs, ws))
         self.z = np.empty((hs, ws))
+        #: (3, Hs, Ws) float32 u, v, z rounded, for the backends that draw float32 geometry (the z-buffer); else none
+        self._vertices32 = np.empty((0, 0, 0), np.float32)
         super().__init__(opts)
 
     def compute_vertices(self, depth: NDArray[Any]) -> int:
@@ -162,6 +164,7 @@ class MeshBackend(Backend):
             self.u,
             self.v,
             self.z,
+            self._vertices32,
         )
         return n_valid
 
@@ -232,6 +235,9 @@ class ZbufferBackend(_BandBackend):
         #: footprint rows grow to the largest frame's count (at most 1.5x it, the allocation is amortised)
         self._samples = np.empty(hs * ws, np.int64)
         self._depth_f32 = np.empty((hs, ws), np.float32)
+        #: (3, Hs, Ws) float32: u, v, z rounded to float32 by the vertex pass, the mesh the z-buffer draws
+        #: (kernels.setup32)
+        self._vertices32 = np.empty((3, hs, ws), np.float32)
         self._rows = np.empty((footprints.SAMPLE_CHUNKS, 3, ws), np.uint8)
         self._quads = np.empty((0, footprints.QUAD_COLS))
 
@@ -258,8 +264,9 @@ class ZbufferBackend(_BandBackend):
         nearest = np.array([self.opts.interpolation_of(n) == 'nearest' for n in names], dtype=np.bool_)
         # drawn in the block pass's lanes (kernels.zbuffer_channels: linear channels as c/Z planes, nearest ones by
         # the vertex weights), the same bits as raster_zbuffer's per-triangle channel path
+        u32, v32, z32 = self._float32_vertices()
         zbuffer_channels.raster_zbuffer_channels(
-            self.u, self.v, self.z, vals, nearest, self.opts.discontinuity_ratio, self.band_rows, self.threads,
+            u32, v32, z32, vals, nearest, self.opts.discontinuity_ratio, self.band_rows, self.threads,
             self.zbuf, self._band_q, slots, *stacks, out_mm, out_m, *self._footprints(depth),
         )  # fmt: skip
         out_chans = {}
@@ -293,6 +300,10 @@ class ZbufferBackend(_BandBackend):
         chunk_lo, chunk_hi = footprints.chunk_rows(quads)
         return samples, quads, chunk_lo, chunk_hi
 
+    def _float32_vertices(self) -> tuple[NDArray[np.float32], NDArray[np.float32], NDArray[np.float32]]:
+        """The frame's vertices rounded to float32 (compute_vertices): the (Hs, Ws) u, v, z the z-buffer draws."""
+        return self._vertices32[0], self._vertices32[1], self._vertices32[2]
+
     def _raster(
         self,
         depth: NDArray[Any],
@@ -303,10 +314,11 @@ class ZbufferBackend(_BandBackend):
         out_m: NDArray[np.float32],
     ) -> None:
         # depth only: register() takes channels through raster_zbuffer_channels
+        u32, v32, z32 = self._float32_vertices()
         zbuffer.raster_zbuffer(
-            self.u,
-            self.v,
-            self.z,
+            u32,
+            v32,
+            z32,
             vals,
             _NO_NEAREST,
             self.opts.discontinuity_ratio,

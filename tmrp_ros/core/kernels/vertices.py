@@ -81,6 +81,7 @@ def compute_vertices(
     u_out: np.ndarray,
     v_out: np.ndarray,
     z_out: np.ndarray,
+    out32: np.ndarray,
 ) -> int:
     """
     Source depth (Hs, Ws) -> target-image vertices.
@@ -88,7 +89,8 @@ def compute_vertices(
     depth * depth_scale is metres along the source Z; rays (2, Hs, Ws) float64 are the source pixels' normalized
     ray x and y planes (NaN: not converged). A pixel is valid when depth_min < d < depth_max (so 0, NaN and inf are
     invalid), its ray converged, its target-frame Z > 0 and it lies within the target lens' domain.
-    Writes (Hs, Ws) float64 u, v (target pixels) and z (target Z, metres), NaN where invalid.
+    Writes (Hs, Ws) float64 u, v (target pixels) and z (target Z, metres), NaN where invalid, and where out32 is
+    (3, Hs, Ws) float32 (not (0, 0, 0)) the same rounded to float32: the z-buffer's geometry (:mod:`.setup32`).
     Returns the number of valid vertices.
 
     Branch-free per pixel (every pixel computed, invalid ones masked at the end). The rational model (and no
@@ -103,6 +105,7 @@ def compute_vertices(
         kt = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     rational = model != MODEL_EQUIDISTANT
     counts = np.zeros(hs, np.int64)
+    with32 = out32.shape[0] == 3
     for j in prange(hs):
         n = 0
         if rational:
@@ -123,5 +126,10 @@ def compute_vertices(
                 u_out[j, i], v_out[j, i] = _pixel(xd, yd, it, ok)
                 z_out[j, i] = zt if ok else math.nan
                 n += ok
+        if with32:
+            for i in range(ws):
+                out32[0, j, i] = u_out[j, i]
+                out32[1, j, i] = v_out[j, i]
+                out32[2, j, i] = z_out[j, i]
         counts[j] = n
     return int(counts.sum())

@@ -13,23 +13,15 @@ int()), and pass no arrays to inlined helpers (their reference counting is a cal
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
-from tmrp_ros.core.kernels._edges import BLOCK, _edge_bound, _pads
+from tmrp_ros.core.kernels._edges import BLOCK
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._rows8 import row_max8
-from tmrp_ros.core.kernels._select import _fmax, _fmin, opaque
-from tmrp_ros.core.kernels.zbuffer_cell import (
-    CELL_LANES,
-    STEEP_RATIO,
-    _cell_general,
-    _lane_p,
-    _row_start,
-    _z_setup,
-)
+from tmrp_ros.core.kernels._select import _fmax, opaque, select
+from tmrp_ros.core.kernels.setup32 import INF, ONE, ZERO, max32, min32, row_bounds32, row_start32, triangle32
+from tmrp_ros.core.kernels.zbuffer_cell import CELL_LANES, _cell_general, _lane_p, _z_setup
 
 #: The block pass (_draw_block) sets up the cells of a block of BLOCK source cells together, one cell per vector lane,
 #: for cells of at most FAST_ROWS target rows; taller cells take _cell_general. At #1 5-8 rows, but 12 % of the cells
@@ -50,17 +42,17 @@ FAST_ROWS = 12
 NARROW_LANES = 8
 
 
-#: The block pass's scratch is one float64 array of rows of BLOCK lanes (row k at [k * BLOCK : (k + 1) * BLOCK]): one
+#: The block pass's scratch is one float32 array of rows of BLOCK lanes (row k at [k * BLOCK : (k + 1) * BLOCK]): one
 #: array read and written at constant offsets, so that LLVM vectorizes its loops (with several arrays it must prove
 #: they do not overlap, and gives up). Rows: the cells' corners 0..3 as (u, v, z) at _CORNERS + 3 * corner; then each
 #: triangle's _TP rows at _TRI_A or _TRI_B: x0, x1, ya, yb (its clipped bounding box; ya > yb when it draws nothing),
-#: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (as _store_edge), the 1/Z plane
-#: g00, gy, gx; then the cell's kind (0 nothing, 1 the block pass, 3 the block pass in NARROW_LANES lanes, 2
+#: per edge e [4 + 5e : 9 + 5e] = origin x, origin y, dx/dy, left pad, right pad (:mod:`.setup32`), the 1/Z plane
+#: 1/z_a, gy, gx and its vertex x_a, y_a; then the cell's kind (0 nothing, 1 the block pass, 3 the block pass in NARROW_LANES lanes, 2
 #: _cell_general), first and last row, window start at _CELL; then the cell's split at _PLAN: triangle a's dropped
 #: corner, used, steep, then triangle b's (_setup_lanes). (Each row r < FAST_ROWS of a cell: lo, hi of a, lo, hi
 #: of b, split row planes g, e of a and b, goes to a second array, see _block_rows.)
 _CORNERS = 0
-_TP = 22
+_TP = 24
 _TRI_A = 12
 _TRI_B = _TRI_A + _TP
 _CELL = _TRI_B + _TP
@@ -68,27 +60,9 @@ _PLAN = _CELL + 4
 _ROWS = _PLAN + 6
 BLOCK_SCRATCH_ROWS = _ROWS
 
-#: The channel kernel's extra rows per triangle (at 0 and _EXT): the corner it drops, then _z_setup's iza, izb, izc,
-#: e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x (what _channel_row needs).
+#: The channel kernel's extra rows per triangle (at 0 and _EXT), float64: the corner it drops, then _z_setup's iza,
+#: izb, izc, e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x on the float32 vertices (what the channel rows need).
 _EXT = 13
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _lane_bound(
-    ox: float, oy: float, m: float, lpad: float, rpad: float, fy: float, lo: float, hi: float
-) -> tuple[float, float]:
-    """_bound with selects (the same values)."""
-    xc = ox + m * (fy - oy)
-    return _fmax(lo, xc + lpad), _fmin(hi, xc + rpad)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _lane_edge(s: float, ox: float, oy: float, dx: float, dy: float) -> tuple[float, float, float, float, float]:
-    """One edge as _store_edge stores it: (origin x, origin y, dx/dy, left pad, right pad), a horizontal one zero."""
-    kind = _edge_bound(s, dy)
-    bounds = kind != 0
-    lpad, rpad = _pads(kind)
-    return ox if bounds else 0.0, oy if bounds else 0.0, dx / dy if bounds else 0.0, lpad, rpad
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -112,39 +86,35 @@ def _lane_triangle(
 ) -> tuple[
     tuple[
         bool, bool, float, float, float, float, float, float, float, float, float, float, float, float, float, float,
-        float, float, float, float, float, float, float, float,
+        float, float, float, float, float, float, float, float, float, float,
     ],
     tuple[float, float, float, float, float, float, float, float, float, float, float, float],
 ]:  # fmt: skip
     """
-    A block lane's triangle "cell minus corner drop": the tests and set-up of _cell_general's, branch-free.
+    A block lane's triangle "cell minus corner drop": the tests and set-up of the per-triangle path, branch-free.
 
-    Returns (drawn, steep, x0, x1, ya, yb, three edges as _lane_edge, g00, gy, gx) and (_z_setup's vertex weights
-    iza, izb, izc and edge functions e0c .. e2x, for the channel rows). drawn: it is used, passes the guard, is not
-    steep, reaches into the band (rows fy0..fy1, columns 0..fx_last) and is not degenerate; steep: it is
-    used, passes the guard and is steep (the cell then takes _cell_general). x0 .. yb is _bbox's box (floats).
+    Returns (drawn, steep, x0, x1, ya, yb, three edges, 1/z_a, gy, gx, x_a, y_a), float32 (:func:`.setup32.triangle32`),
+    and (_z_setup's vertex weights iza, izb, izc and edge functions e0c .. e2x in float64 on the same vertices, for
+    the channel rows). drawn: it is used, passes the guard, is not steep, reaches into the band (rows fy0..fy1,
+    columns 0..fx_last) and is not degenerate; steep: it is used, passes the guard and is steep (the cell then takes
+    _cell_general).
     """
     ax, bx, cx = _pick(drop, q0x, q1x, q2x, q3x)
     ay, by, cy = _pick(drop, q0y, q1y, q2y, q3y)
     az, bz, cz = _pick(drop, q0z, q1z, q2z, q3z)
-    zmin = _fmin(_fmin(az, bz), cz)
-    zmax = _fmax(_fmax(az, bz), cz)
-    use = use and not (zmax - zmin > ratio * zmin)
-    steep = zmax - zmin > STEEP_RATIO * zmin
-    x0 = _fmax(np.ceil(_fmin(_fmin(ax, bx), cx)), 0.0)  # _bbox, in floats
-    x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)), fx_last)
-    ya = _fmax(np.ceil(_fmin(_fmin(ay, by), cy)), fy0)
-    yb = _fmin(np.floor(_fmax(_fmax(ay, by), cy)), fy1)
-    (ok, o0x, o0y, d0x, d0y, s0, o1x, o1y, d1x, d1y, s1, o2x, o2y, d2x, d2y, s2, iza, izb, izc,
-     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, g00, gy, gx) = _z_setup(ax, ay, az, bx, by, bz, cx, cy, cz)  # fmt: skip
-    drawn = use and not steep and x0 <= x1 and ya <= yb and ok
-    e00, e01, e02, e03, e04 = _lane_edge(s0, o0x, o0y, d0x, d0y)
-    e10, e11, e12, e13, e14 = _lane_edge(s1, o1x, o1y, d1x, d1y)
-    e20, e21, e22, e23, e24 = _lane_edge(s2, o2x, o2y, d2x, d2y)
+    (guard, steep, ok, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23, e24,
+     iza, gy, gx) = triangle32(ax, ay, az, bx, by, bz, cx, cy, cz, ratio, fx_last, fy0, fy1)  # fmt: skip
+    use = use & guard
+    drawn = use & (not steep) & (x0 <= x1) & (ya <= yb) & ok
+    (_ok, _o0x, _o0y, _d0x, _d0y, _s0, _o1x, _o1y, _d1x, _d1y, _s1, _o2x, _o2y, _d2x, _d2y, _s2, wa, wb, wc,
+     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, _g00, _gy, _gx) = _z_setup(
+        np.float64(ax), np.float64(ay), np.float64(az), np.float64(bx), np.float64(by), np.float64(bz), np.float64(cx), np.float64(cy),
+        np.float64(cz),
+    )  # fmt: skip
     return (
-        drawn, use and steep, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23,
-        e24, g00, gy, gx,
-    ), (iza, izb, izc, e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x)  # fmt: skip
+        drawn, use & steep, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23,
+        e24, iza, gy, gx, ax, ay,
+    ), (wa, wb, wc, e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x)  # fmt: skip
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -155,14 +125,11 @@ def _lane_rows(
     e00: float, e01: float, e02: float, e03: float, e04: float,
     e10: float, e11: float, e12: float, e13: float, e14: float,
     e20: float, e21: float, e22: float, e23: float, e24: float,
-    g00: float, gy: float, gx: float,
-) -> tuple[float, float, np.float32, np.float32]:  # fmt: skip
-    """Row fy of a block lane's triangle: (lo, hi) relative to the window start fxw (as _cell_rows), split plane."""
-    hi = x1 if (fy >= ya) & (fy <= yb) else -np.inf
-    lo, hi = _lane_bound(e00, e01, e02, e03, e04, fy, x0, hi)
-    lo, hi = _lane_bound(e10, e11, e12, e13, e14, fy, lo, hi)
-    lo, hi = _lane_bound(e20, e21, e22, e23, e24, fy, lo, hi)
-    g, e = _row_start(g00, gy, gx, fy, x0)
+    iza: float, gy: float, gx: float, ax: float, ay: float,
+) -> tuple[float, float, float, float]:  # fmt: skip
+    """Row fy of a block lane's triangle: (lo, hi) relative to the window start fxw, split row start (float32)."""
+    lo, hi = row_bounds32(fy, x0, x1, ya, yb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23, e24)
+    g, e = row_start32(iza, gy, gx, ax, ay, fy, x0)
     return np.ceil(lo - fxw), np.floor(hi - fxw), g, e
 
 
@@ -179,7 +146,7 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
     for r in range(n_rows):
         for c in range(n):  # the two triangles written out: a loop over them kept LLVM from vectorizing this one
             at = np.uint64(r * BLOCK) + np.uint64(c)  # unsigned: no negative-index select, so the stores stay affine
-            fy = bs[(_CELL + 1) * BLOCK + c] + float(r)
+            fy = bs[(_CELL + 1) * BLOCK + c] + np.float32(np.int32(r))
             fxw = bs[(_CELL + 3) * BLOCK + c]
             lo, hi, g, ge = _lane_rows(
                 fy, fxw,
@@ -190,10 +157,10 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
                 bs[(_TRI_A + 12) * BLOCK + c], bs[(_TRI_A + 13) * BLOCK + c], bs[(_TRI_A + 14) * BLOCK + c],
                 bs[(_TRI_A + 15) * BLOCK + c], bs[(_TRI_A + 16) * BLOCK + c], bs[(_TRI_A + 17) * BLOCK + c],
                 bs[(_TRI_A + 18) * BLOCK + c], bs[(_TRI_A + 19) * BLOCK + c], bs[(_TRI_A + 20) * BLOCK + c],
-                bs[(_TRI_A + 21) * BLOCK + c],
+                bs[(_TRI_A + 21) * BLOCK + c], bs[(_TRI_A + 22) * BLOCK + c], bs[(_TRI_A + 23) * BLOCK + c],
             )  # fmt: skip
-            rows[at + np.uint64(0 * FAST_ROWS * BLOCK)] = np.float32(lo)
-            rows[at + np.uint64(1 * FAST_ROWS * BLOCK)] = np.float32(hi)
+            rows[at + np.uint64(0 * FAST_ROWS * BLOCK)] = lo
+            rows[at + np.uint64(1 * FAST_ROWS * BLOCK)] = hi
             rows[at + np.uint64(4 * FAST_ROWS * BLOCK)] = g
             rows[at + np.uint64(5 * FAST_ROWS * BLOCK)] = ge
             lo, hi, g, ge = _lane_rows(
@@ -205,10 +172,10 @@ def _block_rows(bs: np.ndarray, n_rows: int, n: int, rows: np.ndarray) -> None:
                 bs[(_TRI_B + 12) * BLOCK + c], bs[(_TRI_B + 13) * BLOCK + c], bs[(_TRI_B + 14) * BLOCK + c],
                 bs[(_TRI_B + 15) * BLOCK + c], bs[(_TRI_B + 16) * BLOCK + c], bs[(_TRI_B + 17) * BLOCK + c],
                 bs[(_TRI_B + 18) * BLOCK + c], bs[(_TRI_B + 19) * BLOCK + c], bs[(_TRI_B + 20) * BLOCK + c],
-                bs[(_TRI_B + 21) * BLOCK + c],
+                bs[(_TRI_B + 21) * BLOCK + c], bs[(_TRI_B + 22) * BLOCK + c], bs[(_TRI_B + 23) * BLOCK + c],
             )  # fmt: skip
-            rows[at + np.uint64(2 * FAST_ROWS * BLOCK)] = np.float32(lo)
-            rows[at + np.uint64(3 * FAST_ROWS * BLOCK)] = np.float32(hi)
+            rows[at + np.uint64(2 * FAST_ROWS * BLOCK)] = lo
+            rows[at + np.uint64(3 * FAST_ROWS * BLOCK)] = hi
             rows[at + np.uint64(6 * FAST_ROWS * BLOCK)] = g
             rows[at + np.uint64(7 * FAST_ROWS * BLOCK)] = ge
 
@@ -249,7 +216,7 @@ def _triangle_lanes(
         q3y = bs[(_CORNERS + 10) * BLOCK + c]
         q3z = bs[(_CORNERS + 11) * BLOCK + c]
         drop = np.int64(bs[plan * BLOCK + c])
-        use = bs[(plan + 1) * BLOCK + c] != 0.0
+        use = bs[(plan + 1) * BLOCK + c] != ZERO
         ta, xa = _lane_triangle(
             drop, use,
             q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, q3x, q3y, q3z, discontinuity_ratio, fx_last, fy0, fy1,
@@ -257,8 +224,8 @@ def _triangle_lanes(
         drawn = ta[0]
         bs[(tri + 0) * BLOCK + c] = ta[2]
         bs[(tri + 1) * BLOCK + c] = ta[3]
-        bs[(tri + 2) * BLOCK + c] = ta[4] if drawn else 1.0  # a triangle that draws nothing has no rows
-        bs[(tri + 3) * BLOCK + c] = ta[5] if drawn else 0.0
+        bs[(tri + 2) * BLOCK + c] = select(drawn, ta[4], ONE)  # a triangle that draws nothing has no rows
+        bs[(tri + 3) * BLOCK + c] = select(drawn, ta[5], ZERO)
         bs[(tri + 4) * BLOCK + c] = ta[6]
         bs[(tri + 5) * BLOCK + c] = ta[7]
         bs[(tri + 6) * BLOCK + c] = ta[8]
@@ -277,7 +244,9 @@ def _triangle_lanes(
         bs[(tri + 19) * BLOCK + c] = ta[21]
         bs[(tri + 20) * BLOCK + c] = ta[22]
         bs[(tri + 21) * BLOCK + c] = ta[23]
-        bs[(plan + 2) * BLOCK + c] = 1.0 if ta[1] else 0.0
+        bs[(tri + 22) * BLOCK + c] = ta[24]
+        bs[(tri + 23) * BLOCK + c] = ta[25]
+        bs[(plan + 2) * BLOCK + c] = select(ta[1], ONE, ZERO)
         if with_ext:  # the channel kernel's extra rows (see _EXT)
             ext[ext_row * BLOCK + c] = float(drop)
             ext[(ext_row + 1) * BLOCK + c] = xa[0]
@@ -346,36 +315,36 @@ def _setup_lanes(
             bs[o * BLOCK + c] = u[uj, ui]
             bs[(o + 1) * BLOCK + c] = v[uj, ui]
             bs[(o + 2) * BLOCK + c] = z[uj, ui]
-    fy0 = float(y0)
-    fy1 = float(y1)
-    fx_last = float(width - 1)
-    fx_window = float(width - CELL_LANES)
-    fx_narrow = float(width - NARROW_LANES)
+    fy0 = np.float32(y0)
+    fy1 = np.float32(y1)
+    fx_last = np.float32(width - 1)
+    fx_window = np.float32(width - CELL_LANES)
+    fx_narrow = np.float32(width - NARROW_LANES)
     for c in range(n):  # the split: which corners the triangles drop, and whether they are used
         q0y = bs[(_CORNERS + 1) * BLOCK + c]
         q1y = bs[(_CORNERS + 4) * BLOCK + c]
         q2y = bs[(_CORNERS + 7) * BLOCK + c]
         q3y = bs[(_CORNERS + 10) * BLOCK + c]
-        k0 = not math.isnan(bs[_CORNERS * BLOCK + c])
-        k1 = not math.isnan(bs[(_CORNERS + 3) * BLOCK + c])
-        k2 = not math.isnan(bs[(_CORNERS + 6) * BLOCK + c])
-        k3 = not math.isnan(bs[(_CORNERS + 9) * BLOCK + c])
+        k0 = not np.isnan(bs[_CORNERS * BLOCK + c])
+        k1 = not np.isnan(bs[(_CORNERS + 3) * BLOCK + c])
+        k2 = not np.isnan(bs[(_CORNERS + 6) * BLOCK + c])
+        k3 = not np.isnan(bs[(_CORNERS + 9) * BLOCK + c])
         n_valid = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
         missing = 0 if not k0 else (1 if not k1 else (2 if not k2 else 3))
-        vmin = _fmin(
-            _fmin(q0y if k0 else np.inf, q1y if k1 else np.inf), _fmin(q2y if k2 else np.inf, q3y if k3 else np.inf)
+        vmin = min32(
+            min32(select(k0, q0y, INF), select(k1, q1y, INF)), min32(select(k2, q2y, INF), select(k3, q3y, INF))
         )
-        vmax = _fmax(
-            _fmax(q0y if k0 else -np.inf, q1y if k1 else -np.inf), _fmax(q2y if k2 else -np.inf, q3y if k3 else -np.inf)
+        vmax = max32(
+            max32(select(k0, q0y, -INF), select(k1, q1y, -INF)), max32(select(k2, q2y, -INF), select(k3, q3y, -INF))
         )
         live = (n_valid >= 3) & (vmax >= fy0) & (vmin <= fy1)
         diag = abs(bs[(_CORNERS + 2) * BLOCK + c] - bs[(_CORNERS + 11) * BLOCK + c]) <= abs(
             bs[(_CORNERS + 5) * BLOCK + c] - bs[(_CORNERS + 8) * BLOCK + c]
         )
-        bs[_PLAN * BLOCK + c] = float(missing if n_valid == 3 else (2 if diag else 3))
-        bs[(_PLAN + 1) * BLOCK + c] = 1.0 if live else 0.0
-        bs[(_PLAN + 3) * BLOCK + c] = 1.0 if diag else 0.0
-        bs[(_PLAN + 4) * BLOCK + c] = 1.0 if live & (n_valid == 4) else 0.0
+        bs[_PLAN * BLOCK + c] = np.float32(np.int32(missing if n_valid == 3 else (2 if diag else 3)))
+        bs[(_PLAN + 1) * BLOCK + c] = select(live, ONE, ZERO)
+        bs[(_PLAN + 3) * BLOCK + c] = select(diag, ONE, ZERO)
+        bs[(_PLAN + 4) * BLOCK + c] = select(live & (n_valid == 4), ONE, ZERO)
     _triangle_lanes(bs, ext, n, _TRI_A, _PLAN, 0, discontinuity_ratio, fx_last, fy0, fy1, with_ext)
     _triangle_lanes(bs, ext, n, _TRI_B, _PLAN + 3, _EXT, discontinuity_ratio, fx_last, fy0, fy1, with_ext)
     n_rows = 0
@@ -390,18 +359,19 @@ def _setup_lanes(
         byb = bs[(_TRI_B + 3) * BLOCK + c]
         wa = aya <= ayb  # drawn: a triangle that draws nothing was given ya > yb
         wb = bya <= byb
-        cx0 = _fmin(ax0 if wa else np.inf, bx0 if wb else np.inf)
-        cx1 = _fmax(ax1 if wa else -np.inf, bx1 if wb else -np.inf)
-        cya = _fmin(aya if wa else np.inf, bya if wb else np.inf)
-        cyb = _fmax(ayb if wa else -np.inf, byb if wb else -np.inf)
+        cx0 = min32(select(wa, ax0, INF), select(wb, bx0, INF))
+        cx1 = max32(select(wa, ax1, -INF), select(wb, bx1, -INF))
+        cya = min32(select(wa, aya, INF), select(wb, bya, INF))
+        cyb = max32(select(wa, ayb, -INF), select(wb, byb, -INF))
         any_drawn = wa | wb
-        any_steep = (bs[(_PLAN + 2) * BLOCK + c] != 0.0) | (bs[(_PLAN + 5) * BLOCK + c] != 0.0)
+        any_steep = (bs[(_PLAN + 2) * BLOCK + c] != ZERO) | (bs[(_PLAN + 5) * BLOCK + c] != ZERO)
         fits = any_drawn & (not any_steep) & (cx1 - cx0 < CELL_LANES) & (cyb - cya < FAST_ROWS)
         narrow = narrow_ok & (cx1 - cx0 < NARROW_LANES)  # see NARROW_LANES
-        bs[_CELL * BLOCK + c] = (3.0 if narrow else 1.0) if fits else (2.0 if (any_drawn | any_steep) else 0.0)
-        bs[(_CELL + 1) * BLOCK + c] = cya if fits else 0.0
-        bs[(_CELL + 2) * BLOCK + c] = cyb if fits else 0.0
-        bs[(_CELL + 3) * BLOCK + c] = _fmin(cx0, fx_narrow if narrow else fx_window) if fits else 0.0
+        kind = select(fits, select(narrow, np.float32(3.0), ONE), select(any_drawn | any_steep, np.float32(2.0), ZERO))
+        bs[_CELL * BLOCK + c] = kind
+        bs[(_CELL + 1) * BLOCK + c] = select(fits, cya, ZERO)
+        bs[(_CELL + 2) * BLOCK + c] = select(fits, cyb, ZERO)
+        bs[(_CELL + 3) * BLOCK + c] = select(fits, min32(cx0, select(narrow, fx_narrow, fx_window)), ZERO)
         cell_rows = np.int64(cyb - cya) + 1 if fits else 0
         n_rows = cell_rows if cell_rows > n_rows else n_rows
     return n_rows
@@ -461,9 +431,7 @@ def _draw_block(
     vals: np.ndarray,
     nearest: np.ndarray,
     coef: np.ndarray,
-    t: np.ndarray,
     ti: np.ndarray,
-    rb: np.ndarray,
     izbuf: np.ndarray,
     chan_out: np.ndarray,
 ) -> None:
@@ -472,9 +440,10 @@ def _draw_block(
 
     Passes over the cells with one cell per vector lane: their triangles (the tests and set-up of _cell_general,
     branch-free), then the row bounds and split row planes of every row of every cell; then each cell's rows in
-    CELL_LANES-wide passes as _draw_cell_z, or for a cell of at most NARROW_LANES columns as one 8-lane vector each. bs (BLOCK_SCRATCH_ROWS * BLOCK,) float64 is the scratch (see
-    _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not take: a steep
-    triangle, a cell taller than FAST_ROWS or wider than CELL_LANES. Inlined into raster_zbuffer's band loop: as a
+    CELL_LANES-wide passes, or for a cell of at most NARROW_LANES columns as one 8-lane vector each. u, v, z are the
+    float32 vertices (:mod:`.setup32`), discontinuity_ratio float32; bs (BLOCK_SCRATCH_ROWS * BLOCK,) float32 is the
+    scratch (see _CORNERS). The same pixels and values as _cell_general, which draws the cells this pass does not
+    take: a steep triangle, a cell taller than FAST_ROWS or wider than CELL_LANES. Inlined into raster_zbuffer's band loop: as a
     call, passing its arrays cost about 85 ns a block, 2.1 of 15.8 ms at 848x480 -> 1280x720 (measured, one thread).
     """
     width = izbuf.shape[1]
@@ -485,9 +454,7 @@ def _draw_block(
         if kind == 0.0:
             continue
         if kind == 2.0:
-            _cell_general(
-                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, izbuf, chan_out, 0
-            )
+            _cell_general(u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, ti, izbuf, chan_out, 0)
             continue
         fxw = bs[(_CELL + 3) * BLOCK + c]
         xw = np.int64(fxw)

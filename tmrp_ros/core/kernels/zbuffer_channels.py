@@ -10,8 +10,8 @@ triangle (_block_qplanes), split per row as 1/Z (_block_qrows; these passes are 
 passes (a select, no branch), in a per-thread band of rows; _divide_store (:mod:`.channel_stores`) then divides
 once per pixel and writes each channel in its own dtype while the band is in cache. A nearest channel (labels) takes
 the value of the vertex with the largest perspective-correct weight, the weights evaluated in float64 lanes
-(_block_wrows), or where a cell's corners agree their one value. The cells the block pass does not take go through _cell_linear (a channel cell pass, or _draw_z per triangle,
-which computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
+(_block_wrows), or where a cell's corners agree their one value. The cells the block pass does not take go through _cell_linear (_draw_z per triangle, which
+computes c/Z with the same float32 operations); the tests hold this kernel to raster_zbuffer's per-triangle
 channel path bit for bit. Conventions: :mod:`._edges`.
 """
 
@@ -51,19 +51,7 @@ from tmrp_ros.core.kernels.zbuffer_block import (
     _block_setup_ext,
     _cell_row,
 )
-from tmrp_ros.core.kernels.zbuffer_cell import (
-    _SLOT,
-    CELL_LANES,
-    CELL_ROWS,
-    _cell_pass_box,
-    _cell_rows,
-    _cell_slots,
-    _draw_slots,
-    _lane_p,
-    _row_start,
-    _triangle_corners,
-    _z_setup,
-)
+from tmrp_ros.core.kernels.zbuffer_cell import CELL_LANES, _cell_slots, _draw_slots, _lane_p
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -116,10 +104,7 @@ def _block_channels(
     vals: np.ndarray,
     nearest: np.ndarray,
     coef: np.ndarray,
-    t: np.ndarray,
     ti: np.ndarray,
-    rb: np.ndarray,
-    qc: np.ndarray,
     izbuf: np.ndarray,
     cbuf: np.ndarray,
     mixed: bool,
@@ -171,9 +156,7 @@ def _block_channels(
         if kind == 0.0:
             continue
         if kind == 2.0:
-            _cell_linear(
-                u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf
-            )
+            _cell_linear(u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, ti, izbuf, cbuf)
             continue
         fxw = bs[(_CELL + 3) * BLOCK + c]
         xw = np.int64(fxw)
@@ -204,9 +187,7 @@ def _block_channels(
                     )  # fmt: skip
                 continue
             if (kind == 3.0) & (xw > width - CELL_LANES):  # a window for 8 lanes, not for the weights' 16
-                _cell_linear(
-                    u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf
-                )
+                _cell_linear(u, v, z, j, i0 + c, y0, y1, discontinuity_ratio, vals, nearest, coef, ti, izbuf, cbuf)
                 continue
         if narrow & (n_ch == 1):  # one linear channel (IR): its per-cell slopes loaded once, not per row
             qx1 = qrows[np.uint64(4 * FAST_ROWS * BLOCK) + np.uint64(c)]
@@ -342,10 +323,7 @@ def _draw_block_channels(
     vals: np.ndarray,
     nearest: np.ndarray,
     coef: np.ndarray,
-    t: np.ndarray,
     ti: np.ndarray,
-    rb: np.ndarray,
-    qc: np.ndarray,
     izbuf: np.ndarray,
     cbuf: np.ndarray,
     mixed: bool,
@@ -356,87 +334,9 @@ def _draw_block_channels(
     Each copy has the test a constant: with the nearest pass present, if unused, a linear set's lanes took 15 % longer.
     """
     if mixed:
-        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf, True)  # fmt: skip
+        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, ti, izbuf, cbuf, True)  # fmt: skip
     else:
-        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, t, ti, rb, qc, izbuf, cbuf, False)  # fmt: skip
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _q_plane(
-    u: np.ndarray, v: np.ndarray, z: np.ndarray, vals: np.ndarray, j: int, i: int, drop: int, qc: np.ndarray, s: int
-) -> None:
-    """Every channel's c/Z plane (q00, qy, qx) of triangle "cell (i, j) minus drop" into qc[:, s], as _draw_z's coef."""
-    ja, ia, jb, ib, jc, ic = _triangle_corners(j, i, drop)
-    (_ok, _o0x, _o0y, _d0x, _d0y, _s0, _o1x, _o1y, _d1x, _d1y, _s1, _o2x, _o2y, _d2x, _d2y, _s2, iza, izb, izc,
-     e0c, e1c, e2c, e0y, e1y, e2y, e0x, e1x, e2x, _g00, _gy, _gx) = _z_setup(
-        u[ja, ia], v[ja, ia], z[ja, ia], u[jb, ib], v[jb, ib], z[jb, ib], u[jc, ic], v[jc, ic], z[jc, ic]
-    )  # fmt: skip
-    for c in range(vals.shape[0]):
-        va = vals[c, ja, ia]
-        vb = vals[c, jb, ib]
-        vc = vals[c, jc, ic]
-        qc[c, s, 0] = e0c * iza * va + e1c * izb * vb + e2c * izc * vc
-        qc[c, s, 1] = e0y * iza * va + e1y * izb * vb + e2y * izc * vc
-        qc[c, s, 2] = e0x * iza * va + e1x * izb * vb + e2x * izc * vc
-
-
-@njit(cache=True, nogil=True, error_model='numpy', **BORROWING)
-def _draw_cell_q(
-    t: np.ndarray,
-    ti: np.ndarray,
-    n_tri: int,
-    x0: int,
-    ya: int,
-    yb: int,
-    y0: int,
-    izbuf: np.ndarray,
-    rb: np.ndarray,
-    qc: np.ndarray,
-    cbuf: np.ndarray,
-) -> None:
-    """
-    :func:`.zbuffer_cell._draw_cell_z` with linear channels: each channel's c/Z kept where a triangle's 1/Z wins.
-
-    qc (C, 2, 3) float64 holds the slots' c/Z planes (_q_plane), cbuf (C, rows, W) float32 the band's c/Z rows (row
-    0 = target row y0); the tie rule and the float32 steps are _draw_block_linear's, so the bits are _draw_z's.
-    """
-    width = izbuf.shape[1]
-    xw, q = _cell_rows(t, ti, n_tri, x0, ya, yb, width, rb)
-    gx1 = np.float32(t[0, 17])
-    gx2 = np.float32(t[q, 17])
-    d1 = np.float32(xw - ti[0, 0])
-    d2 = np.float32(xw - ti[q, 0])
-    for r in range(yb - ya + 1):
-        uy = np.uint64(ya - y0 + r)
-        fy = float(ya + r)
-        lo1 = rb[r]
-        hi1 = rb[CELL_ROWS + r]
-        lo2 = rb[2 * CELL_ROWS + r]
-        hi2 = rb[3 * CELL_ROWS + r]
-        g1 = rb[4 * CELL_ROWS + r]
-        e1 = rb[5 * CELL_ROWS + r]
-        g2 = rb[6 * CELL_ROWS + r]
-        e2 = rb[7 * CELL_ROWS + r]
-        for ch in range(cbuf.shape[0]):
-            qg1, qe1 = _row_start(qc[ch, 0, 0], qc[ch, 0, 1], qc[ch, 0, 2], fy, ti[0, 0])
-            qg2, qe2 = _row_start(qc[ch, q, 0], qc[ch, q, 1], qc[ch, q, 2], fy, ti[q, 0])
-            qx1 = np.float32(qc[ch, 0, 2])
-            qx2 = np.float32(qc[ch, q, 2])
-            uch = np.uint64(ch)
-            for k in range(CELL_LANES):
-                fk = np.float32(np.int32(k))
-                p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
-                p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
-                ux = np.uint64(xw + k)
-                old = izbuf[uy, ux]
-                cur = select(p1 > old, qg1 + (qe1 + qx1 * (fk + d1)), opaque(cbuf[uch, uy, ux]))
-                cbuf[uch, uy, ux] = select(p2 > _fmax(old, p1), qg2 + (qe2 + qx2 * (fk + d2)), cur)
-        for k in range(CELL_LANES):
-            fk = np.float32(np.int32(k))
-            p1 = _lane_p(fk, g1, e1, gx1, d1, lo1, hi1)
-            p2 = _lane_p(fk, g2, e2, gx2, d2, lo2, hi2)
-            ux = np.uint64(xw + k)
-            izbuf[uy, ux] = _fmax(opaque(izbuf[uy, ux]), _fmax(p1, p2))
+        _block_channels(u, v, z, j, i0, n, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef, ti, izbuf, cbuf, False)  # fmt: skip
 
 
 @njit(cache=True, nogil=True, **BORROWING)
@@ -452,34 +352,19 @@ def _cell_linear(
     vals: np.ndarray,
     nearest: np.ndarray,
     coef: np.ndarray,
-    t: np.ndarray,
     ti: np.ndarray,
-    rb: np.ndarray,
-    qc: np.ndarray,
     izbuf: np.ndarray,
     cbuf: np.ndarray,
 ) -> None:
     """
-    :func:`.zbuffer_cell._cell_general` with linear channels into the band's c/Z rows cbuf (row 0 = target row y0).
+    :func:`.zbuffer_cell._cell_general` with channels into the band's c/Z rows cbuf (row 0 = target row y0).
 
-    A cell that fits the cell pass and has no steep triangle goes through _draw_cell_q, any other triangle by
-    triangle through _draw_z: the cells the block pass leaves, and every cell of a target narrower than CELL_LANES.
+    Triangle by triangle through _draw_z: the cells the block pass leaves, and every cell of a target narrower than
+    CELL_LANES.
     """
-    width = izbuf.shape[1]
-    n_tri, any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, width, t, ti, False)
-    if n_tri == 0:
-        return
-    any_nearest = False
-    for c in range(vals.shape[0]):
-        any_nearest |= nearest[c]
-    if width >= CELL_LANES and not any_steep and not any_nearest:
-        fits, cx0, cya, cyb = _cell_pass_box(ti, n_tri)
-        if fits:
-            for s in range(n_tri):
-                _q_plane(u, v, z, vals, j, i, ti[s, 4], qc, s)
-            _draw_cell_q(t, ti, n_tri, cx0, cya, cyb, y0, izbuf, rb, qc, cbuf)
-            return
-    _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, cbuf, y0)
+    n_tri, _any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, ti)
+    if n_tri > 0:
+        _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, cbuf, y0)
 
 
 @njit(cache=True, nogil=True, parallel=True)
@@ -520,6 +405,7 @@ def raster_zbuffer_channels(
     width = band_q.shape[3]
     n_ch = vals.shape[0]
     lo, hi = _block_ranges(v, 2)
+    ratio = np.float32(discontinuity_ratio)  # the guard is float32 on every path (setup32)
     n_bands = (height + band_rows - 1) // band_rows
     mixed = False
     for c in range(n_ch):
@@ -533,15 +419,12 @@ def raster_zbuffer_channels(
         # pixels some surface won)
         cbuf = band_q[thread]
         coef = np.empty((n_ch, 6))
-        t = np.empty((2, _SLOT))
         ti = np.empty((2, 5), np.int64)
-        rb = np.empty(8 * CELL_ROWS, np.float32)
-        bs = np.empty(BLOCK_SCRATCH_ROWS * BLOCK)
+        bs = np.empty(BLOCK_SCRATCH_ROWS * BLOCK, np.float32)
         ext = np.empty(_EXT_ROWS * BLOCK)
         rows = np.empty(8 * FAST_ROWS * BLOCK, np.float32)
         qrows = np.empty(n_ch * _QROWS * BLOCK, np.float32)
         wrows = np.empty(6 * FAST_ROWS * BLOCK)
-        qc = np.empty((n_ch, 2, 3))
         while True:
             y0, y1 = claim_band(counter, n_bands, band_rows, height)
             if y0 < 0:
@@ -554,15 +437,12 @@ def raster_zbuffer_channels(
                     i1 = min(ws - 1, (blk + 1) * BLOCK)
                     if width >= CELL_LANES:
                         _draw_block_channels(
-                            u, v, z, j, i0, i1 - i0, y0, y1, discontinuity_ratio, bs, ext, rows, qrows, wrows, vals,
-                            nearest, coef, t, ti, rb, qc, izbuf, cbuf, mixed,
+                            u, v, z, j, i0, i1 - i0, y0, y1, ratio, bs, ext, rows, qrows, wrows, vals, nearest, coef,
+                            ti, izbuf, cbuf, mixed,
                         )  # fmt: skip
                         continue
                     for i in range(i0, i1):
-                        _cell_linear(
-                            u, v, z, j, i, y0, y1, discontinuity_ratio, vals, nearest, coef, t, ti, rb, qc, izbuf,
-                            cbuf,
-                        )  # fmt: skip
+                        _cell_linear(u, v, z, j, i, y0, y1, ratio, vals, nearest, coef, ti, izbuf, cbuf)
             # the depth rows, then the footprints (their channel values are c: they set izbuf to 1), then the division
             _finish_rows(izbuf, y0, y1, out_mm, out_m, cbuf[:0], False)
             _band_footprints(

@@ -33,8 +33,13 @@ ZERO = np.float32(0.0)
 ONE = np.float32(1.0)
 INF = np.float32(np.inf)
 
-#: :data:`.zbuffer_cell.STEEP_RATIO` in float32 (the test is in float32 on every path).
-STEEP_RATIO32 = np.float32(0.25)
+#: A triangle whose vertex depths differ by more than STEEP_RATIO * z_min is steep: its 1/Z offsets from vertex a are
+#: no longer small against the value, so it is drawn with a float64 plane per pixel (:func:`.zbuffer_cell._draw_z`;
+#: only when the discontinuity guard is looser than this).
+STEEP_RATIO = 0.25
+
+#: STEEP_RATIO in float32: the test is float32 on every path.
+STEEP_RATIO32 = np.float32(STEEP_RATIO)
 
 
 @njit(cache=True, nogil=True, inline='always')

@@ -21,12 +21,11 @@ from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque
 from tmrp_ros.core.kernels.setup32 import INF, STEEP_RATIO32, row_bounds32, row_start32, triangle32
 
-#: 1/Z along a row: a row starts at g = 1/z_a and e = the plane's offset from it at the row's first column x0; each
-#: pixel x then takes g + (e + gx * (x - x0)) in float32 (:mod:`.setup32`). That needs the offsets to be small
-#: against the value: a triangle whose vertex depths differ by more than STEEP_RATIO * z_min (drawn only when the
-#: discontinuity guard is looser than that) evaluates its plane per pixel in float64 instead (_z_setup's, on the
-#: same float32 vertices).
-STEEP_RATIO = 0.25
+# 1/Z along a row: a row starts at g = 1/z_a and e = the plane's offset from it at the row's first column x0; each
+# pixel x then takes g + (e + gx * (x - x0)) in float32 (setup32). That needs the offsets to be small against the
+# value: a triangle whose vertex depths differ by more than setup32.STEEP_RATIO * z_min (drawn only when the
+# discontinuity guard is looser than that) evaluates its plane per pixel in float64 instead (_z_setup's, on the same
+# float32 vertices).
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -41,7 +40,7 @@ def _row_start(g00: float, gy: float, gx: float, fy: float, x0: float) -> tuple[
     """
     The 1/Z plane g00 + gy * y + gx * x at row fy, column x0, as float32 hi + lo (hi the nearest float32).
 
-    The row's float32 steps start from it (see STEEP_RATIO).
+    The row's float32 steps start from it (see setup32.STEEP_RATIO).
     """
     g = g00 + gy * fy + gx * float(x0)
     hi = np.float32(g)
@@ -132,7 +131,7 @@ def _draw_z(
     the float64 plane of _z_setup split per row (float32 steps; float64 per pixel for a steep triangle), and divide_linear turns
     it into c = (c/Z) / (1/Z) once the pixel's surface is final. coef (C, 6) float64 is scratch. A nearest channel
     takes the value of the vertex with the largest perspective-correct weight. Strict test on the float32 1/Z (see
-    STEEP_RATIO; nearer wins, first writer wins ties), closed edges.
+    setup32.STEEP_RATIO; nearer wins, first writer wins ties), closed edges.
     """
     width = izbuf.shape[1]
     (_guard, steep, ok, fx0, fx1, fya, fyb, e00, e01, e02, e03, e04, e10, e11, e12, e13, e14, e20, e21, e22, e23,

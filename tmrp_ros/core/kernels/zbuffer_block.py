@@ -3,9 +3,10 @@
 """
 The z-buffer's block pass, depth only: the cells of a block of BLOCK source cells set up together, one per lane.
 
-_draw_block computes, in passes vectorized over the block's cells, what _cell_general computes cell by cell (the
-triangles' tests and set-up, then every row's bounds and split 1/Z planes), then draws each cell's rows as the cell
-pass does, a narrow cell's rows as 8-lane vectors (:mod:`._rows8`): the same pixels and values (tested). Written for LLVM's loop vectorizer, which takes innermost loops
+_draw_block computes, in passes vectorized over the block's cells, what _cell_general computes triangle by triangle
+(the triangles' tests and float32 set-up, :mod:`.setup32`, then every row's bounds and split 1/Z row starts), then
+draws each cell's rows in CELL_LANES lanes, a narrow cell's rows as 8-lane vectors (:mod:`._rows8`): the same pixels
+and values (tested). Written for LLVM's loop vectorizer, which takes innermost loops
 without calls or early exits whose memory accesses it can order: so the lane loops read and write one scratch array at
 constant offsets or a second array at unsigned ones, call no numba builtin that stays a call (min and max of floats,
 int()), and pass no arrays to inlined helpers (their reference counting is a call). Conventions: :mod:`._edges`.

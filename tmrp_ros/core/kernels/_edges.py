@@ -142,16 +142,6 @@ def _edge_bound(s: float, dy: float) -> int:
 
 
 @njit(cache=True, nogil=True, inline='always')
-def _narrow(kind: int, xc: float, lo: float, hi: float) -> tuple[float, float]:
-    """Narrow [lo, hi] by one edge crossing xc (closed: ceil for a left end, floor for a right end)."""
-    if kind > 0:
-        return lo, min(hi, math.floor(xc))
-    if kind < 0:
-        return max(lo, math.ceil(xc)), hi
-    return lo, hi
-
-
-@njit(cache=True, nogil=True, inline='always')
 def _orient(s0: float, s1: float, s2: float, area: float) -> tuple[bool, float, float, float, float]:
     """(ok, s0, s1, s2, area): edge signs and area normalised to a positive area; ok False when degenerate."""
     ok = area != 0.0 and math.isfinite(area)
@@ -205,7 +195,7 @@ def _store_edge(t: np.ndarray, slot: int, at: int, kind: int, ox: float, oy: flo
 def _bound(
     ox: float, oy: float, m: float, lpad: float, rpad: float, fy: float, lo: float, hi: float
 ) -> tuple[float, float]:
-    """Narrow [lo, hi] by one edge's crossing with row fy (canonical, as _narrow; branch-free by the pads)."""
+    """Narrow [lo, hi] by one edge's crossing with row fy (closed: ceil for a left end, floor for a right end; branch-free by the pads)."""
     xc = ox + m * (fy - oy)
     return max(lo, xc + lpad), min(hi, xc + rpad)
 

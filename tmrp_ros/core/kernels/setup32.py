@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from tmrp_ros.core.kernels._select import select
+from tmrp_ros.core.kernels._select import _fmax, _fmin, select
 
 ZERO = np.float32(0.0)
 ONE = np.float32(1.0)
@@ -40,18 +40,6 @@ STEEP_RATIO = 0.25
 
 #: STEEP_RATIO in float32: the test is float32 on every path.
 STEEP_RATIO32 = np.float32(STEEP_RATIO)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def min32(a: float, b: float) -> float:
-    """min(a, b) as Python's (a unless b < a), as a select."""
-    return select(b < a, b, a)
-
-
-@njit(cache=True, nogil=True, inline='always')
-def max32(a: float, b: float) -> float:
-    """max(a, b) as Python's (a unless b > a), as a select."""
-    return select(b > a, b, a)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -94,7 +82,7 @@ def bound32(
 ) -> tuple[float, float]:
     """Narrow [lo, hi] by one edge's crossing with row fy (closed: its ceil and floor are the row's pixel range)."""
     xc = ox + m * (fy - oy)
-    return max32(lo, xc + lpad), min32(hi, xc + rpad)
+    return _fmax(lo, xc + lpad), _fmin(hi, xc + rpad)
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -130,14 +118,14 @@ def triangle32(
     x0 .. yb: its bounding box clipped to columns 0..fx_last and rows fy0..fy1, as floats (ya > yb: no rows).
     Edges b->c, c->a, a->b canonical (see _edges), signs normalised to a positive area.
     """
-    zmin = min32(min32(az, bz), cz)
-    zmax = max32(max32(az, bz), cz)
+    zmin = _fmin(_fmin(az, bz), cz)
+    zmax = _fmax(_fmax(az, bz), cz)
     guard = not (zmax - zmin > ratio * zmin)
     steep = zmax - zmin > STEEP_RATIO32 * zmin
-    x0 = max32(np.ceil(min32(min32(ax, bx), cx)), ZERO)
-    x1 = min32(np.floor(max32(max32(ax, bx), cx)), fx_last)
-    ya = max32(np.ceil(min32(min32(ay, by), cy)), fy0)
-    yb = min32(np.floor(max32(max32(ay, by), cy)), fy1)
+    x0 = _fmax(np.ceil(_fmin(_fmin(ax, bx), cx)), ZERO)
+    x1 = _fmin(np.floor(_fmax(_fmax(ax, bx), cx)), fx_last)
+    ya = _fmax(np.ceil(_fmin(_fmin(ay, by), cy)), fy0)
+    yb = _fmin(np.floor(_fmax(_fmax(ay, by), cy)), fy1)
     o0x, o0y, d0x, d0y, s0 = _edge32(bx, by, cx, cy)
     o1x, o1y, d1x, d1y, s1 = _edge32(cx, cy, ax, ay)
     o2x, o2y, d2x, d2y, s2 = _edge32(ax, ay, bx, by)

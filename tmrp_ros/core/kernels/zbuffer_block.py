@@ -20,8 +20,8 @@ from numba import njit
 from tmrp_ros.core.kernels._edges import BLOCK
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._rows8 import row_max8
-from tmrp_ros.core.kernels._select import _fmax, opaque, select
-from tmrp_ros.core.kernels.setup32 import INF, ONE, ZERO, max32, min32, row_bounds32, row_start32, triangle32
+from tmrp_ros.core.kernels._select import _fmax, _fmin, opaque, select
+from tmrp_ros.core.kernels.setup32 import INF, ONE, ZERO, row_bounds32, row_start32, triangle32
 from tmrp_ros.core.kernels.zbuffer_cell import CELL_LANES, _cell_general, _lane_p, _z_setup
 
 #: The block pass (_draw_block) sets up the cells of a block of BLOCK source cells together, one cell per vector lane,
@@ -332,11 +332,11 @@ def _setup_lanes(
         k3 = not np.isnan(bs[(_CORNERS + 9) * BLOCK + c])
         n_valid = np.int64(k0) + np.int64(k1) + np.int64(k2) + np.int64(k3)
         missing = 0 if not k0 else (1 if not k1 else (2 if not k2 else 3))
-        vmin = min32(
-            min32(select(k0, q0y, INF), select(k1, q1y, INF)), min32(select(k2, q2y, INF), select(k3, q3y, INF))
+        vmin = _fmin(
+            _fmin(select(k0, q0y, INF), select(k1, q1y, INF)), _fmin(select(k2, q2y, INF), select(k3, q3y, INF))
         )
-        vmax = max32(
-            max32(select(k0, q0y, -INF), select(k1, q1y, -INF)), max32(select(k2, q2y, -INF), select(k3, q3y, -INF))
+        vmax = _fmax(
+            _fmax(select(k0, q0y, -INF), select(k1, q1y, -INF)), _fmax(select(k2, q2y, -INF), select(k3, q3y, -INF))
         )
         live = (n_valid >= 3) & (vmax >= fy0) & (vmin <= fy1)
         diag = abs(bs[(_CORNERS + 2) * BLOCK + c] - bs[(_CORNERS + 11) * BLOCK + c]) <= abs(
@@ -360,10 +360,10 @@ def _setup_lanes(
         byb = bs[(_TRI_B + 3) * BLOCK + c]
         wa = aya <= ayb  # drawn: a triangle that draws nothing was given ya > yb
         wb = bya <= byb
-        cx0 = min32(select(wa, ax0, INF), select(wb, bx0, INF))
-        cx1 = max32(select(wa, ax1, -INF), select(wb, bx1, -INF))
-        cya = min32(select(wa, aya, INF), select(wb, bya, INF))
-        cyb = max32(select(wa, ayb, -INF), select(wb, byb, -INF))
+        cx0 = _fmin(select(wa, ax0, INF), select(wb, bx0, INF))
+        cx1 = _fmax(select(wa, ax1, -INF), select(wb, bx1, -INF))
+        cya = _fmin(select(wa, aya, INF), select(wb, bya, INF))
+        cyb = _fmax(select(wa, ayb, -INF), select(wb, byb, -INF))
         any_drawn = wa | wb
         any_steep = (bs[(_PLAN + 2) * BLOCK + c] != ZERO) | (bs[(_PLAN + 5) * BLOCK + c] != ZERO)
         fits = any_drawn & (not any_steep) & (cx1 - cx0 < CELL_LANES) & (cyb - cya < FAST_ROWS)
@@ -372,7 +372,7 @@ def _setup_lanes(
         bs[_CELL * BLOCK + c] = kind
         bs[(_CELL + 1) * BLOCK + c] = select(fits, cya, ZERO)
         bs[(_CELL + 2) * BLOCK + c] = select(fits, cyb, ZERO)
-        bs[(_CELL + 3) * BLOCK + c] = select(fits, min32(cx0, select(narrow, fx_narrow, fx_window)), ZERO)
+        bs[(_CELL + 3) * BLOCK + c] = select(fits, _fmin(cx0, select(narrow, fx_narrow, fx_window)), ZERO)
         cell_rows = np.int64(cyb - cya) + 1 if fits else 0
         n_rows = cell_rows if cell_rows > n_rows else n_rows
     return n_rows

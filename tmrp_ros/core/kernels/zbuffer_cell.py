@@ -19,20 +19,13 @@ from numba import njit
 from tmrp_ros.core.kernels._edges import _oriented_edges
 from tmrp_ros.core.kernels._jit import BORROWING
 from tmrp_ros.core.kernels._select import opaque
-from tmrp_ros.core.kernels.setup32 import INF, STEEP_RATIO32, row_bounds32, row_start32, triangle32
+from tmrp_ros.core.kernels.setup32 import INF, row_bounds32, row_start32, triangle32
 
 # 1/Z along a row: a row starts at g = 1/z_a and e = the plane's offset from it at the row's first column x0; each
 # pixel x then takes g + (e + gx * (x - x0)) in float32 (setup32). That needs the offsets to be small against the
 # value: a triangle whose vertex depths differ by more than setup32.STEEP_RATIO * z_min (drawn only when the
 # discontinuity guard is looser than that) evaluates its plane per pixel in float64 instead (_z_setup's, on the same
 # float32 vertices).
-
-
-@njit(cache=True, nogil=True, inline='always')
-def _steep(za: float, zb: float, zc: float) -> bool:
-    """Whether a triangle's float32 vertex depths differ by more than STEEP_RATIO * z_min (in float32, as triangle32)."""
-    zmin = min(za, zb, zc)
-    return max(za, zb, zc) - zmin > STEEP_RATIO32 * zmin
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -335,16 +328,15 @@ def _cell_slots(
     y1: int,
     discontinuity_ratio: float,
     ti: np.ndarray,
-) -> tuple[int, bool]:
+) -> int:
     """
-    The triangles of source cell (i, j) that pass the guard, into the cell slots: (their count, any steep).
+    The triangles of source cell (i, j) that pass the guard, into the cell slots; returns their count.
 
     Each slot's ti[s, 4] is the corner its triangle drops (_draw_z tests whether it reaches into the band). The
     guard is float32, as the block pass's (triangle32): the ratio is given as float32.
     """
     drops = _cell_drops(u, v, z, j, i, y0, y1)
     n_tri = 0
-    any_steep = False
     for drop in drops:
         if drop < 0:
             continue
@@ -354,10 +346,9 @@ def _cell_slots(
         zmax = max(az, bz, cz)
         if zmax - zmin > discontinuity_ratio * zmin:
             continue
-        any_steep |= _steep(az, bz, cz)
         ti[n_tri, 4] = drop
         n_tri += 1
-    return n_tri, any_steep
+    return n_tri
 
 
 @njit(cache=True, nogil=True, inline='always')
@@ -415,6 +406,6 @@ def _cell_general(
     than CELL_LANES, and every cell of a target narrower than CELL_LANES. u, v, z are the float32 vertices, the
     ratio float32 (see _cell_slots).
     """
-    n_tri, _any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, ti)
+    n_tri = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, ti)
     if n_tri > 0:
         _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, chan_out, chan_row0)

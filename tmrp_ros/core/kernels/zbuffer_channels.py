@@ -362,7 +362,7 @@ def _cell_linear(
     Triangle by triangle through _draw_z: the cells the block pass leaves, and every cell of a target narrower than
     CELL_LANES.
     """
-    n_tri, _any_steep = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, ti)
+    n_tri = _cell_slots(u, v, z, j, i, y0, y1, discontinuity_ratio, ti)
     if n_tri > 0:
         _draw_slots(u, v, z, j, i, n_tri, ti, y0, y1, izbuf, vals, nearest, coef, cbuf, y0)
 
